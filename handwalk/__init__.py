@@ -1,0 +1,1 @@
+"""handwalk: hand-position oriented humanoid walking control, simulated in Drake."""

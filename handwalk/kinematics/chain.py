@@ -1,0 +1,263 @@
+"""Forward kinematics of the humanoid in plain numpy, vectorized.
+
+The controllers' fast kinematics: serial chains (torso to hand, torso to sole)
+for the IK, and the whole tree for the multibody ZMP. Everything is computed
+from :mod:`handwalk.model.spec` and checked against Drake's forward kinematics
+in the tests.
+
+Arrays broadcast over any leading batch shape ``...``: one sample, both arms,
+or every time sample of a trajectory. Rotations are ``(..., 3, 3)``, points
+``(..., 3)``. Jacobians are geometric, ``[angular; linear]`` rows, expressed in
+the chain's base frame, for the velocity of the tip frame origin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+from handwalk.model import spec
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    x, y, z = a
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def rotation_about(axis_K: np.ndarray, axis_K2: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula, R = I + sin θ K + (1 − cos θ) K², for a fixed unit
+    axis given by its skew matrix K and K², over a batch of angles."""
+    s = np.sin(angle)[..., None, None]
+    c = np.cos(angle)[..., None, None]
+    return np.eye(3) + s * axis_K + (1.0 - c) * axis_K2
+
+
+def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll), the URDF/Drake roll-pitch-yaw order."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+@dataclasses.dataclass(frozen=True)
+class Chain:
+    """A serial chain of revolute joints from ``base`` link to a tip frame.
+
+    ``joints`` are the moving joints, base to tip; fixed joints on the way are
+    folded into the offsets. ``offsets[i]`` is the origin of joint i in the
+    frame of joint i−1 (the base frame for i = 0); ``p_tip`` and ``R_tip``
+    place the tip frame in the last joint's frame.
+    """
+
+    base: str
+    tip: str
+    joints: tuple[str, ...]
+    axes: np.ndarray  # (n, 3)
+    offsets: np.ndarray  # (n, 3)
+    p_tip: np.ndarray  # (3,)
+    R_tip: np.ndarray  # (3, 3)
+    K: np.ndarray  # (n, 3, 3) skew of each axis
+    K2: np.ndarray  # (n, 3, 3)
+
+    @property
+    def size(self) -> int:
+        return len(self.joints)
+
+    @classmethod
+    def between(cls, base: str, tip_frame: str) -> "Chain":
+        """The chain from link ``base`` to the named frame (or link) ``tip_frame``."""
+        if tip_frame in spec.FRAME_BY_NAME:
+            f = spec.FRAME_BY_NAME[tip_frame]
+            tip_link, p_LF, R_LF = f.link, np.array(f.p_LF), rpy_matrix(f.rpy_LF)
+        else:
+            tip_link, p_LF, R_LF = tip_frame, np.zeros(3), np.eye(3)
+        parent_joint = {j.child: j for j in spec.JOINTS}
+        path = []
+        link = tip_link
+        while link != base:
+            if link not in parent_joint:
+                raise ValueError(f"{tip_frame!r} is not below link {base!r}")
+            j = parent_joint[link]
+            path.append(j)
+            link = j.parent
+        path.reverse()
+        names, axes, offsets = [], [], []
+        pending = np.zeros(3)  # offset accumulated through fixed joints
+        for j in path:
+            pending = pending + np.array(j.p_PJ)
+            if j.kind == "fixed":
+                continue
+            if j.kind != "revolute":
+                raise ValueError(f"chain through non-revolute joint {j.name!r}")
+            names.append(j.name)
+            axes.append(np.array(j.axis, dtype=float))
+            offsets.append(pending)
+            pending = np.zeros(3)
+        axes = np.array(axes)
+        K = np.array([_skew(a) for a in axes])
+        return cls(
+            base=base,
+            tip=tip_frame,
+            joints=tuple(names),
+            axes=axes,
+            offsets=np.array(offsets),
+            p_tip=pending + p_LF,
+            R_tip=R_LF,
+            K=K,
+            K2=K @ K,
+        )
+
+    def joint_frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Poses of every joint frame after its rotation, in the base frame.
+
+        Returns ``R (..., n, 3, 3)`` and ``p (..., n, 3)``.
+        """
+        q = np.asarray(q, dtype=float)
+        batch = q.shape[:-1]
+        R_all = np.empty(batch + (self.size, 3, 3))
+        p_all = np.empty(batch + (self.size, 3))
+        R = np.broadcast_to(np.eye(3), batch + (3, 3))
+        p = np.zeros(batch + (3,))
+        for i in range(self.size):
+            p = p + R @ self.offsets[i]
+            R = R @ rotation_about(self.K[i], self.K2[i], q[..., i])
+            R_all[..., i, :, :] = R
+            p_all[..., i, :] = p
+        return R_all, p_all
+
+    def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tip pose in the base frame: ``R_BT (..., 3, 3)``, ``p_BT (..., 3)``."""
+        R_j, p_j = self.joint_frames(q)
+        R_last = R_j[..., -1, :, :]
+        return R_last @ self.R_tip, p_j[..., -1, :] + R_last @ self.p_tip
+
+    def jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tip pose and the geometric Jacobian ``J (..., 6, n)`` in the base
+        frame: rows 0–2 map q̇ to the tip's angular velocity, rows 3–5 to the
+        velocity of the tip origin."""
+        R_j, p_j = self.joint_frames(q)
+        R_last = R_j[..., -1, :, :]
+        p_tip = p_j[..., -1, :] + R_last @ self.p_tip
+        w = np.einsum("...nij,nj->...ni", R_j, self.axes)  # joint axes in base
+        J = np.empty(q.shape[:-1] + (6, self.size))
+        J[..., :3, :] = np.swapaxes(w, -1, -2)
+        J[..., 3:, :] = np.swapaxes(np.cross(w, p_tip[..., None, :] - p_j), -1, -2)
+        return R_last @ self.R_tip, p_tip, J
+
+
+@functools.cache
+def arm_chain(side: str) -> Chain:
+    """Torso to the hand's tool centre point (``{side}_hand_tcp``)."""
+    return Chain.between(spec.ROOT_LINK, f"{side}_hand_tcp")
+
+
+@functools.cache
+def leg_chain(side: str) -> Chain:
+    """Torso to the sole frame (``{side}_sole``)."""
+    return Chain.between(spec.ROOT_LINK, f"{side}_sole")
+
+
+@dataclasses.dataclass(frozen=True)
+class Tree:
+    """The whole kinematic tree, for whole-body quantities such as the ZMP.
+
+    Links are in :data:`spec.LINKS` order. For link i, ``parent[i]`` is its
+    parent's index (−1 for the torso), ``joint_col[i]`` the column of its
+    joint in an actuator-order joint vector (−1 for fixed joints), and
+    ``offset[i]``/``axis[i]`` place and orient that joint. ``com`` is each
+    link's centre of mass in its own frame, ``mass`` and ``inertia`` (about
+    the CoM, in the link frame) its mass properties.
+    """
+
+    names: tuple[str, ...]
+    parent: np.ndarray
+    joint_col: np.ndarray
+    offset: np.ndarray
+    K: np.ndarray
+    K2: np.ndarray
+    prismatic_axis: np.ndarray  # (L, 3), nonzero for prismatic joints
+    com: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+
+    @property
+    def total_mass(self) -> float:
+        return float(self.mass.sum())
+
+    def link_poses(
+        self, R_WT: np.ndarray, p_WT: np.ndarray, joints: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World poses of every link frame.
+
+        ``R_WT (..., 3, 3)``, ``p_WT (..., 3)``: torso pose. ``joints (..., 30)``
+        in actuator order. Returns ``R_WL (..., L, 3, 3)`` and ``p_WL (..., L, 3)``.
+        """
+        joints = np.asarray(joints, dtype=float)
+        batch = joints.shape[:-1]
+        L = len(self.names)
+        R = np.empty(batch + (L, 3, 3))
+        p = np.empty(batch + (L, 3))
+        R[..., 0, :, :] = R_WT
+        p[..., 0, :] = p_WT
+        for i in range(1, L):
+            a = self.parent[i]
+            Ra = R[..., a, :, :]
+            p[..., i, :] = p[..., a, :] + Ra @ self.offset[i]
+            col = self.joint_col[i]
+            if col < 0:
+                R[..., i, :, :] = Ra
+            elif self.prismatic_axis[i].any():
+                R[..., i, :, :] = Ra
+                p[..., i, :] += (Ra @ self.prismatic_axis[i]) * joints[..., col, None]
+            else:
+                R[..., i, :, :] = Ra @ rotation_about(self.K[i], self.K2[i], joints[..., col])
+        return R, p
+
+    def com_positions(self, R_WL: np.ndarray, p_WL: np.ndarray) -> np.ndarray:
+        """World positions of every link's centre of mass, ``(..., L, 3)``."""
+        return p_WL + np.einsum("...lij,lj->...li", R_WL, self.com)
+
+
+@functools.cache
+def robot_tree() -> Tree:
+    """The :class:`Tree` of the nominal robot."""
+    names = tuple(link.name for link in spec.LINKS)
+    index = {n: i for i, n in enumerate(names)}
+    parent_joint = {j.child: j for j in spec.JOINTS}
+    if names[0] != spec.ROOT_LINK:
+        raise ValueError("the root link must come first in spec.LINKS")
+    L = len(names)
+    parent = -np.ones(L, dtype=int)
+    joint_col = -np.ones(L, dtype=int)
+    offset = np.zeros((L, 3))
+    K = np.zeros((L, 3, 3))
+    prismatic = np.zeros((L, 3))
+    for i, name in enumerate(names[1:], start=1):
+        j = parent_joint[name]
+        parent[i] = index[j.parent]
+        if parent[i] >= i:
+            raise ValueError("spec.LINKS must list parents before children")
+        offset[i] = j.p_PJ
+        if j.kind != "fixed":
+            joint_col[i] = spec.ACTUATED_JOINTS.index(j.name)
+            if j.kind == "prismatic":
+                prismatic[i] = j.axis
+            else:
+                K[i] = _skew(np.array(j.axis, dtype=float))
+    return Tree(
+        names=names,
+        parent=parent,
+        joint_col=joint_col,
+        offset=offset,
+        K=K,
+        K2=K @ K,
+        prismatic_axis=prismatic,
+        com=np.array([link.p_LS for link in spec.LINKS]),
+        mass=np.array([link.mass for link in spec.LINKS]),
+        inertia=np.array([spec.inertia_about_com(link) for link in spec.LINKS]),
+    )

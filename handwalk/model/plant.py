@@ -1,0 +1,173 @@
+"""Builders for the simulated plant and the controllers' nominal model.
+
+The simulated plant is the "real robot": discrete at 1 ms with the SAP contact
+solver (TAMSI ignores implicit PD gains, see DESIGN.md), four contact points
+per sole, implicit PD servos with reflected rotor inertia. It may differ from
+the nominal model by a :class:`ModelError`, which is how the sensor feedback
+is exercised.
+
+The nominal model is a separate MultibodyPlant with its own context, owned by
+the controllers; it never sees the simulated plant's state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.geometry import (
+    CollisionFilterDeclaration,
+    GeometrySet,
+    HalfSpace,
+    ProximityProperties,
+    Role,
+    SceneGraph,
+    AddContactMaterial,
+)
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.tree import SpatialInertia
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex, PdControllerGains
+from pydrake.systems.framework import DiagramBuilder
+
+from handwalk.model import spec
+from handwalk.model.robot import RobotIndex, add_robot_model
+
+#: Coulomb friction of soles and ground (rubber on floor).
+GROUND_FRICTION = CoulombFriction(static_friction=1.0, dynamic_friction=0.9)
+
+
+@dataclasses.dataclass
+class ModelError:
+    """How the simulated robot differs from the nominal model.
+
+    mass_scale: every link's mass is multiplied by this.
+    com_offset: added to every link's centre of mass, in its link frame (m).
+    torso_mass_kg: extra point mass added to the torso at ``torso_com_offset``.
+    gain_scale: every servo's Kp and Kd are multiplied by this.
+    """
+
+    mass_scale: float = 1.0
+    com_offset: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    torso_mass_kg: float = 0.0
+    torso_com_offset: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    gain_scale: float = 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulatedRobot:
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    model: ModelInstanceIndex
+    index: RobotIndex
+
+
+def _apply_gain_error(plant: MultibodyPlant, model: ModelInstanceIndex, err: ModelError) -> None:
+    if err.gain_scale == 1.0:
+        return
+    for i in range(plant.num_actuators()):
+        actuator = plant.get_joint_actuator(JointActuatorIndex(i))
+        if actuator.model_instance() != model:
+            continue
+        g = actuator.get_controller_gains()
+        actuator.set_controller_gains(PdControllerGains(p=g.p * err.gain_scale, d=g.d * err.gain_scale))
+
+
+def apply_mass_error(plant: MultibodyPlant, plant_context, model: ModelInstanceIndex, err: ModelError) -> None:
+    """Writes the mass part of ``err`` into the plant context's parameters.
+
+    Drake keeps mass properties as context parameters, so the error is set on
+    the simulated plant's context after the Diagram is built.
+    """
+    offset = np.asarray(err.com_offset, dtype=float)
+    for link in spec.LINKS:
+        body = plant.GetBodyByName(link.name, model)
+        M = body.default_spatial_inertia()
+        I_central = M.Shift(M.get_com()).CalcRotationalInertia()
+        M_new = SpatialInertia.MakeFromCentralInertia(
+            M.get_mass() * err.mass_scale,
+            M.get_com() + offset,
+            I_central * err.mass_scale,
+        )
+        if link.name == spec.ROOT_LINK and err.torso_mass_kg > 0.0:
+            M_new += SpatialInertia.PointMass(err.torso_mass_kg, np.asarray(err.torso_com_offset, dtype=float))
+        body.SetSpatialInertiaInBodyFrame(plant_context, M_new)
+
+
+def add_ground(plant: MultibodyPlant, tilt_rpy: tuple[float, float] = (0.0, 0.0)) -> None:
+    """A rigid ground half-space through the world origin, optionally tilted
+    by roll and pitch (rad) about the world x and y axes."""
+    X_WG = RigidTransform(RollPitchYaw(tilt_rpy[0], tilt_rpy[1], 0.0), np.zeros(3))
+    props = ProximityProperties()
+    AddContactMaterial(friction=GROUND_FRICTION, properties=props)
+    plant.RegisterCollisionGeometry(plant.world_body(), X_WG, HalfSpace(), "ground", props)
+    plant.RegisterVisualGeometry(
+        plant.world_body(), X_WG, HalfSpace(), "ground_visual", np.array([0.82, 0.82, 0.80, 1.0])
+    )
+
+
+def _filter_self_collisions(plant: MultibodyPlant, scene_graph: SceneGraph, model) -> None:
+    """The robot does not collide with itself: only with the world."""
+    bodies = [plant.get_body(b) for b in plant.GetBodyIndices(model)]
+    geometries = plant.CollectRegisteredGeometries(bodies)
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(geometries)
+    )
+
+
+def add_simulated_robot(
+    builder: DiagramBuilder,
+    model_error: ModelError | None = None,
+    ground_tilt_rad: tuple[float, float] = (0.0, 0.0),
+    time_step: float = 1e-3,
+    add_world=None,
+) -> SimulatedRobot:
+    """Adds the simulated humanoid, the ground and (via ``add_world``, a
+    callable taking the plant) any scenario objects, then finalizes.
+
+    The plant is discrete at ``time_step`` seconds with SAP (lagged
+    approximation) and point contact.
+    """
+    config = MultibodyPlantConfig(
+        time_step=time_step,
+        discrete_contact_approximation="lagged",
+        contact_model="point",
+        penetration_allowance=5e-4,
+    )
+    plant, scene_graph = AddMultibodyPlant(config, builder)
+    model = add_robot_model(plant)
+    _apply_gain_error(plant, model, model_error or ModelError())
+    add_ground(plant, ground_tilt_rad)
+    if add_world is not None:
+        add_world(plant)
+    plant.Finalize()
+    _filter_self_collisions(plant, scene_graph, model)
+    return SimulatedRobot(plant, scene_graph, model, RobotIndex.from_plant(plant, model))
+
+
+@dataclasses.dataclass
+class NominalModel:
+    """The controllers' own model of the robot: a plant and its context.
+
+    Only controllers and offline analysis touch it. It has no contact and no
+    world, just the robot with a floating torso.
+    """
+
+    plant: MultibodyPlant
+    model: ModelInstanceIndex
+    index: RobotIndex
+
+    def new_context(self):
+        return self.plant.CreateDefaultContext()
+
+
+def make_nominal_model() -> NominalModel:
+    plant = MultibodyPlant(time_step=0.0)
+    model = add_robot_model(plant)
+    plant.Finalize()
+    return NominalModel(plant, model, RobotIndex.from_plant(plant, model))
