@@ -105,12 +105,17 @@ class RobotIndex:
             actuator_of_joint=np.array(act),
         )
 
-    def positions(self, X_WT: RigidTransform, joints: np.ndarray) -> np.ndarray:
-        """The plant's full position vector from a torso pose and joint angles."""
-        q = np.zeros(self.num_q)
+    def write_positions(self, q: np.ndarray, X_WT: RigidTransform, joints: np.ndarray) -> None:
+        """Writes the robot's torso pose and joint angles into the plant's
+        position vector ``q`` in place; other models' entries are untouched."""
         q[self.q_base[:4]] = X_WT.rotation().ToQuaternion().wxyz()
         q[self.q_base[4:]] = X_WT.translation()
         q[self.q_joint] = joints
+
+    def positions(self, X_WT: RigidTransform, joints: np.ndarray) -> np.ndarray:
+        """A position vector for a plant that holds only the robot."""
+        q = np.zeros(self.num_q)
+        self.write_positions(q, X_WT, joints)
         return q
 
 
