@@ -10,7 +10,6 @@ The nominal model is a separate MultibodyPlant with its own context, owned by
 the controllers; it never sees the simulated plant's state.
 """
 
-from __future__ import annotations
 
 import dataclasses
 

@@ -1,0 +1,103 @@
+"""``handwalk``: run the paper's experiments as scenarios.
+
+    handwalk list                         the scenarios that ship with handwalk
+    handwalk run SCENARIO --out DIR       simulate; write metrics.json, plots, recording.html
+    handwalk bench --out DIR              benchmarks; write bench.json
+
+SCENARIO is a YAML file or the name of a shipped scenario (``stand``).
+Bad input ends with a one-line message on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from handwalk.errors import UserInputError
+
+EXIT_BAD_INPUT = 2
+
+
+def _resolve_scenario(arg: str) -> Path:
+    from handwalk.model.robot import diagrams_dir
+
+    path = Path(arg)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return path
+    shipped = diagrams_dir() / f"{arg}.yaml"
+    if shipped.is_file():
+        return shipped
+    raise UserInputError(f"{arg}: no such scenario file or shipped scenario (see 'handwalk list')")
+
+
+def _cmd_list(args) -> int:
+    from handwalk.model.robot import diagrams_dir
+    from handwalk.scenarios.schema import load_scenario
+
+    for path in sorted(diagrams_dir().glob("*.yaml")):
+        s = load_scenario(path)
+        print(f"{path.stem:32s} {s.description}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from handwalk.scenarios.schema import load_scenario, validate
+
+    scenario = load_scenario(_resolve_scenario(args.scenario))
+    if args.duration is not None:
+        scenario.duration_s = args.duration
+        scenario.settle_s = min(scenario.settle_s, 0.5 * args.duration)
+        validate(scenario)
+    from handwalk.scenarios.run import run_scenario  # heavy: after the input is checked
+
+    result = run_scenario(scenario, args.out, record=not args.no_recording)
+    m = result.metrics
+    print(json.dumps({k: m[k] for k in ("scenario", "sim_time_s", "realtime_factor", "fell", "steps")}))
+    print(f"wrote {Path(args.out) / 'metrics.json'}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from handwalk.bench import run_bench
+
+    run_bench(Path(args.out), only=args.only)
+    print(f"wrote {Path(args.out) / 'bench.json'}")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="handwalk", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list the shipped scenarios").set_defaults(func=_cmd_list)
+    run = sub.add_parser("run", help="simulate a scenario")
+    run.add_argument("scenario", help="scenario YAML file or shipped scenario name")
+    run.add_argument("--out", required=True, help="output folder")
+    run.add_argument("--duration", type=float, default=None, help="override duration_s (s)")
+    run.add_argument("--no-recording", action="store_true", help="skip the Meshcat recording")
+    run.set_defaults(func=_cmd_run)
+    bench = sub.add_parser("bench", help="run the benchmarks")
+    bench.add_argument("--out", required=True, help="output folder")
+    bench.add_argument("--only", choices=("pattern", "timing"), default=None)
+    bench.set_defaults(func=_cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse already printed its one line
+        return EXIT_BAD_INPUT if exc.code else 0
+    try:
+        return args.func(args)
+    except UserInputError as exc:
+        print(f"handwalk: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""Scenario files and the CLI: bad input fails early, in one line, with exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from handwalk.cli import main
+from handwalk.errors import ScenarioError
+from handwalk.model.robot import diagrams_dir
+from handwalk.scenarios.schema import Scenario, load_scenario
+
+SHIPPED = sorted(diagrams_dir().glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_every_shipped_scenario_loads_and_validates(path):
+    s = load_scenario(path)
+    assert isinstance(s, Scenario) and s.name == path.stem
+
+
+def _write(tmp_path, text: str):
+    p = tmp_path / "bad.yaml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("name: x\nduration_s: 1\nhand_comand: {kind: fixed}\n", "hand_comand"),
+        ("name: x\nduration_s: 1\nhand_command: {knd: fixed}\n", "knd"),
+        ("name: x\nduration_s: oops\n", "duration_s"),
+        ("name: x\nduration_s: -1\n", "duration_s"),
+        ("name: x\nduration_s: 1\nhand_command: {kind: wave}\n", "hand_command.kind"),
+        ("name: x\nduration_s: 1\nhand_command: {emergency: {r: explode}}\n", "hand_command.emergency.r"),
+        ("name: x\nduration_s: 1\nmodel_error: {mass_scale: .nan}\n", "model_error.mass_scale"),
+    ],
+)
+def test_bad_scenarios_name_the_key_and_the_file(tmp_path, text, key):
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(_write(tmp_path, text))
+    message = str(exc.value)
+    assert "\n" not in message
+    assert "bad.yaml" in message and key in message
+
+
+def test_missing_file_is_a_scenario_error(tmp_path):
+    with pytest.raises(ScenarioError, match="no such scenario file"):
+        load_scenario(tmp_path / "nope.yaml")
+
+
+def test_cli_exits_2_with_one_line_on_bad_input(tmp_path, capsys):
+    """A typo'd scenario fails before anything is simulated: exit code 2, a
+    single line on stderr, and no output files written."""
+    bad = _write(tmp_path, "name: x\nduraton_s: 1\n")
+    out = tmp_path / "out"
+    assert main(["run", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "duraton_s" in err
+    assert not out.exists()
+    assert main(["run", str(tmp_path / "missing.yaml"), "--out", str(out)]) == 2
+    assert main(["run", "no_such_scenario", "--out", str(out)]) == 2
+    assert main(["frobnicate"]) == 2
+
+
+def test_cli_list_names_every_shipped_scenario():
+    result = subprocess.run(
+        [sys.executable, "-m", "handwalk.cli", "list"], capture_output=True, text=True, check=True
+    )
+    for path in SHIPPED:
+        assert path.stem in result.stdout
