@@ -1,0 +1,139 @@
+"""The Eq. 5/6 correction as a tridiagonal system, solved in O(N).
+
+Eq. 5 (one horizontal axis; the same for y),
+
+    −a(t) ẍ^e + x^e = x_p^e,       a = Σ m_i z_i / Σ m_i (z̈_i + g),
+
+discretized on samples t_0..t_m with Eq. 6,
+ẍ^e_i = (x^e_{i+1} − 2x^e_i + x^e_{i−1}) / Δt², gives for i = 1..m−1
+
+    −(a_i/Δt²) x^e_{i−1} + (1 + 2a_i/Δt²) x^e_i − (a_i/Δt²) x^e_{i+1} = x_p^e,i
+
+with x^e_0 = x^e_m = 0 (the paper's boundary conditions). The matrix is
+strictly diagonally dominant (a_i > 0), so the Thomas algorithm (Gaussian
+elimination without pivoting) is stable.
+
+Online, a regenerated trajectory must also leave the torso velocity at its
+first sample unchanged. With x^e_0 = x^e_1 = 0 and x^e_m = 0 the m−1
+equations have only m−2 unknowns, so one ZMP equation must give. We take the
+least-squares solution: its ZMP residual is proportional to the adjoint
+Green's function of the first equation, which decays like e^{−t/√a} from the
+start (the LIPM's stable time constant, about 0.27 s). In other words the
+inevitable mismatch between the current state and the new plan is absorbed
+by a small ZMP deviation right at the start, the way a divergent-component
+controller would absorb it. It costs three tridiagonal solves.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def solve_tridiagonal(lower, diag, upper, rhs) -> np.ndarray:
+    """Solve the tridiagonal system A x = rhs by the Thomas algorithm, O(n).
+
+    lower: ``(n,)`` sub-diagonal, ``lower[i] = A[i, i−1]`` (``lower[0]`` unused).
+    diag: ``(n,)`` diagonal.
+    upper: ``(n,)`` super-diagonal, ``upper[i] = A[i, i+1]`` (``upper[n−1]`` unused).
+    rhs: ``(n,)`` or ``(n, k)`` right-hand side(s).
+
+    No pivoting: A must be diagonally dominant (or otherwise safe for plain
+    elimination), as the Eq. 5 matrix is.
+    """
+    lower = np.asarray(lower, dtype=float)
+    diag = np.asarray(diag, dtype=float)
+    upper = np.asarray(upper, dtype=float)
+    rhs = np.asarray(rhs, dtype=float)
+    n = diag.shape[0]
+    if diag.ndim != 1 or lower.shape != (n,) or upper.shape != (n,) or rhs.shape[:1] != (n,) or rhs.ndim > 2:
+        raise ValueError(
+            f"expected lower, diag, upper (n,) and rhs (n,) or (n, k); got {lower.shape}, {diag.shape}, "
+            f"{upper.shape}, {rhs.shape}"
+        )
+    if n == 0:
+        return rhs.copy()
+    # Plain Python floats: for n ≈ 10³ this loop beats per-element numpy calls.
+    a, b, c = lower.tolist(), diag.tolist(), upper.tolist()
+    cols = [rhs.tolist()] if rhs.ndim == 1 else [list(col) for col in rhs.T.tolist()]
+    cp = [0.0] * n
+    inv = [0.0] * n
+    denom = b[0]
+    if denom == 0.0:
+        raise ZeroDivisionError("zero pivot in the tridiagonal solve")
+    inv[0] = 1.0 / denom
+    cp[0] = c[0] * inv[0]
+    for i in range(1, n):
+        denom = b[i] - a[i] * cp[i - 1]
+        if denom == 0.0:
+            raise ZeroDivisionError("zero pivot in the tridiagonal solve")
+        inv[i] = 1.0 / denom
+        cp[i] = c[i] * inv[i]
+    out = []
+    for d in cols:
+        x = [0.0] * n
+        x[0] = d[0] * inv[0]
+        for i in range(1, n):
+            x[i] = (d[i] - a[i] * x[i - 1]) * inv[i]
+        for i in range(n - 2, -1, -1):
+            x[i] -= cp[i] * x[i + 1]
+        out.append(x)
+    result = np.array(out).T
+    return result[:, 0] if rhs.ndim == 1 else result
+
+
+def eq5_matrix(a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three diagonals (lower, diag, upper) of the Eq. 5/6 system on the
+    interior samples 1..m−1, from the coefficient ``a (m+1,)`` at every sample (s²)."""
+    a = np.asarray(a, dtype=float)
+    if a.ndim != 1 or a.shape[0] < 3:
+        raise ValueError(f"need the Eq. 5 coefficient on at least 3 samples, got shape {a.shape}")
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive, got {dt}")
+    if np.any(~np.isfinite(a)) or np.any(a <= 0.0):
+        raise ValueError("the Eq. 5 coefficient must be positive and finite")
+    k = a[1:-1] / dt**2
+    return -k, 1.0 + 2.0 * k, -k.copy()
+
+
+def solve_zmp_correction(a, zmp_error, dt: float, hold_initial_velocity: bool = False) -> np.ndarray:
+    """The torso shift x^e that removes a ZMP error, by Eq. 5 and Eq. 6.
+
+    a: ``(m+1,)`` Eq. 5 coefficient Σ m z / Σ m (z̈ + g) at every sample (s²).
+    zmp_error: ``(m+1,)`` or ``(m+1, 2)`` x_p^e = desired − actual ZMP (m);
+        the end samples are not used.
+    dt: sample period (s).
+    hold_initial_velocity: also keep x^e_1 = 0, so that the first sample's
+        position and velocity are unchanged (least squares, see the module
+        docstring).
+
+    Returns x^e with the shape of ``zmp_error`` (m), zero at both ends.
+    """
+    e = np.asarray(zmp_error, dtype=float)
+    lo, d, up = eq5_matrix(a, dt)
+    n = d.shape[0]
+    if e.shape[0] != n + 2 or e.ndim > 2:
+        raise ValueError(f"zmp_error must have {n + 2} samples like a, got shape {e.shape}")
+    rhs = e[1:-1]
+    if not hold_initial_velocity:
+        x = solve_tridiagonal(lo, d, up, rhs)
+    else:
+        if n < 2:
+            raise ValueError("holding the initial velocity needs at least 4 samples")
+        # x = T⁻¹(e − β u) with u = T⁻ᵀ δ₁, β chosen so that x₁ = 0.
+        unit = np.zeros(n)
+        unit[0] = 1.0
+        # Tᵀ has the sub- and super-diagonals swapped (shifted by one).
+        lo_t = np.concatenate([[0.0], up[:-1]])
+        up_t = np.concatenate([lo[1:], [0.0]])
+        u = solve_tridiagonal(lo_t, d, up_t, unit)
+        cols = rhs if rhs.ndim == 2 else rhs[:, None]
+        both = solve_tridiagonal(lo, d, up, np.column_stack([cols, u]))
+        x_free, w = both[:, :-1], both[:, -1]
+        beta = x_free[0] / w[0]
+        x = x_free - np.outer(w, beta)
+        x[0] = 0.0  # exactly, not to rounding
+        if rhs.ndim == 1:
+            x = x[:, 0]
+    out = np.zeros_like(e)
+    out[1:-1] = x
+    return out
