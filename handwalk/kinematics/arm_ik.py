@@ -1,0 +1,718 @@
+"""Inverse kinematics of one 7-DOF arm (Eq. 7) and the two emergency modes
+of Sec. 5.
+
+The arm is the serial chain :func:`handwalk.kinematics.chain.arm_chain`, from
+the torso frame T to the hand's tool centre point H (``{side}_hand_tcp``), with
+joints in :data:`spec.ARM_JOINTS` order. Each iteration applies Eq. 7,
+
+    dθ = J# dx + (I − J# J) k,
+
+to the 6×7 geometric Jacobian J (angular rows first, expressed in T) and the
+pose error dx = [log(R_TH* R_THᵀ); p_TH* − p_TH], where * marks the target.
+
+Task weighting. The linear rows of J and of dx are divided by the arm's reach
+L = :data:`TASK_LENGTH`, so that both halves are dimensionless. This leaves
+the undamped solution unchanged (the weighting cancels in J#) and gives the
+damping and the manipulability below a unit-free meaning.
+
+Damped pseudo-inverse. J# = Jᵀ (J Jᵀ + λ² I)⁻¹ (the singularity-robust
+inverse of Nakamura & Hanafusa, "Inverse kinematic solutions with singularity
+robustness for robot manipulator control", J. Dyn. Syst. Meas. Control 108,
+1986). The damping grows as the manipulability w = √det(J Jᵀ) (Yoshikawa,
+"Manipulability of robotic mechanisms", IJRR 4(2), 1985) falls below w₀:
+
+    λ² = λ_max² (1 − w / w₀)²  for w < w₀,   0 otherwise,
+
+so the solution is exact away from singularities and bounded at them (at
+w = 0, |J# dx| ≤ |dx| / 2λ_max). On this arm w ≈ 0.13 at the nominal posture and falls
+linearly with the elbow angle, w ≈ 0.18 |elbow|, as the elbow straightens;
+w₀ = 0.01 starts damping at an elbow angle of about 3°.
+
+Null-space term. k moves the joint nearest its limit, the one with the
+smallest normalized margin m = min(θ − θ_lo, θ_hi − θ) / (θ_hi − θ_lo), away
+from that limit (the paper's rule), once it is inside a band β of its range:
+
+    k_i = ± κ (β − m) (θ_hi − θ_lo)  for that joint if m < β,   k = 0 otherwise,
+
+with the sign towards the middle of the range. (I − J# J) removes the part of k
+that would move the hand. The band keeps a comfortable arm still: with every
+margin above β (the nominal posture's smallest is 0.2) a fixed hand target
+gives a fixed arm, as the planner of Sec. 6 assumes. κ is a gain per
+iteration. At 1 kHz with one iteration per tick, the defaults κ = 5e-3 and
+β = 0.15 make the margin recover with a time constant of 1 / (κ · 1 kHz) =
+0.2 s before the projection, which slows it (to about 0.8 s for the wrist yaw
+at the nominal posture), and the push is at most κ β (θ_hi − θ_lo) · 1 kHz =
+3.2 rad/s (shoulder pitch, the widest range), inside the arm's velocity
+limits (4 rad/s and up). The term also lifts the arm out of the straight-elbow singularity
+(the elbow then sits on its limit), where Newton steps alone cannot bend the
+elbow.
+
+Iteration. Each call takes at least one step (so the null-space term acts on
+every control tick, as Eq. 7 does in the paper), then stops as soon as the
+position and rotation errors are within tolerance, or after
+``max_iterations`` steps. Each step is limited to ``max_step`` rad on every
+joint and, by default, the result is clamped to the joint limits.
+
+Emergency modes (Sec. 5). When a solve fails (not converged, singular, or a
+non-finite target), :func:`arm_command` turns the solution into a safe joint
+command: RELEASE holds the arm (for a hand in the air), LIMP cuts its power
+(for a hand that grasps something fixed to the environment). See
+:func:`arm_command` for the power-cut model and the latching rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import functools
+import math
+
+import numpy as np
+
+from handwalk.kinematics import chain
+from handwalk.kinematics.rotations import log_so3, log_so3_scalar
+from handwalk.model import spec
+
+__all__ = [
+    "TASK_LENGTH",
+    "ArmIkParams",
+    "IkStatus",
+    "ArmIkSolution",
+    "ArmIkBatchSolution",
+    "solve_arm_ik",
+    "solve_arm_ik_batch",
+    "EmergencyMode",
+    "ArmStatus",
+    "ArmCommand",
+    "arm_command",
+]
+
+#: Characteristic length of the arm (m): shoulder centre to the tool centre
+#: point with the arm straight. Divides the linear rows of J and dx.
+TASK_LENGTH = spec.UPPER_ARM + spec.FOREARM + spec.WRIST_TO_TCP
+
+#: Added to λ² always, so that an exactly singular J Jᵀ still factors.
+_EPS_DAMPING = 1e-12
+#: A joint this close to a limit (rad), or beyond it, counts as at the limit.
+_AT_LIMIT_TOL = 1e-6
+
+
+# ---------------------------------------------------------------------------
+# Parameters and results
+# ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmIkParams:
+    """Parameters of the Eq. 7 iteration.
+
+    max_iterations: steps per call, at least 1.
+    position_tolerance: converged when |p_TH* − p_TH| is below this (m) ...
+    rotation_tolerance: ... and the angle of R_TH* R_THᵀ is below this (rad).
+    damping_onset: w₀, manipulability below which damping starts (unitless).
+    max_damping: λ_max, the damping at w = 0 (unitless).
+    singular_manipulability: a solution whose manipulability is below this
+        is reported singular (an emergency).
+    null_space_gain: κ, per iteration (unitless, see the module docstring).
+    null_space_band: β, the normalized margin below which k acts (0 to 0.5).
+    clamp_to_limits: clamp every step to the joint limits.
+    max_step: largest change of any joint in one step (rad).
+    """
+
+    max_iterations: int = 8
+    position_tolerance: float = 1e-4
+    rotation_tolerance: float = 1e-3
+    damping_onset: float = 0.01
+    max_damping: float = 0.05
+    singular_manipulability: float = 0.002
+    null_space_gain: float = 5e-3
+    null_space_band: float = 0.15
+    clamp_to_limits: bool = True
+    max_step: float = 0.2
+
+    def __post_init__(self):
+        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
+            raise ValueError(f"max_iterations must be an int >= 1, got {self.max_iterations!r}")
+        for name in ("position_tolerance", "rotation_tolerance", "damping_onset", "max_step"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("max_damping", "singular_manipulability", "null_space_gain"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
+        if not 0.0 <= self.null_space_band <= 0.5:
+            raise ValueError(f"null_space_band must be in [0, 0.5], got {self.null_space_band!r}")
+
+
+class IkStatus(enum.IntEnum):
+    """Outcome of one solve. Anything but CONVERGED is a failure."""
+
+    CONVERGED = 0
+    NOT_CONVERGED = 1  # errors above tolerance after max_iterations steps
+    SINGULAR = 2  # manipulability below ArmIkParams.singular_manipulability
+    NON_FINITE_TARGET = 3  # the target pose had a NaN or an infinity
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmIkSolution:
+    """One arm IK solve.
+
+    q: ``(7,)`` joint angles (rad), :data:`spec.ARM_JOINTS` order. Always
+        finite; q_start itself when the target is not finite.
+    status: the :class:`IkStatus`.
+    converged: both errors within tolerance.
+    position_error: |p_TH* − p_TH| at q (m); inf for a non-finite target.
+    rotation_error: angle of R_TH* R_THᵀ at q (rad); inf likewise.
+    iterations: steps taken (0 for a non-finite target).
+    singular: manipulability below the threshold.
+    at_limit: some joint is at (or beyond) its limit.
+    manipulability: √det(J Jᵀ) of the task-weighted Jacobian at the last
+        linearization point, one step before q (unitless).
+    side: the arm, ``"l"`` or ``"r"``.
+    """
+
+    q: np.ndarray
+    status: IkStatus
+    converged: bool
+    position_error: float
+    rotation_error: float
+    iterations: int
+    singular: bool
+    at_limit: bool
+    manipulability: float
+    side: str
+
+    @property
+    def ok(self) -> bool:
+        """True when the solution may be commanded: converged, not singular."""
+        return self.status == IkStatus.CONVERGED
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmIkBatchSolution:
+    """A batch of solves: the fields of :class:`ArmIkSolution` as arrays over
+    the batch shape ``...`` (``q`` is ``(..., 7)``, ``status`` holds
+    :class:`IkStatus` values as ints)."""
+
+    q: np.ndarray
+    status: np.ndarray
+    converged: np.ndarray
+    position_error: np.ndarray
+    rotation_error: np.ndarray
+    iterations: np.ndarray
+    singular: np.ndarray
+    at_limit: np.ndarray
+    manipulability: np.ndarray
+    side: str
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == IkStatus.CONVERGED
+
+    def sample(self, index) -> ArmIkSolution:
+        """The solve at ``index`` (a tuple into the batch shape, or an int)."""
+        return ArmIkSolution(
+            q=self.q[index].copy(),
+            status=IkStatus(int(self.status[index])),
+            converged=bool(self.converged[index]),
+            position_error=float(self.position_error[index]),
+            rotation_error=float(self.rotation_error[index]),
+            iterations=int(self.iterations[index]),
+            singular=bool(self.singular[index]),
+            at_limit=bool(self.at_limit[index]),
+            manipulability=float(self.manipulability[index]),
+            side=self.side,
+        )
+
+
+# ---------------------------------------------------------------------------
+# Kinematics of the arm on plain floats or on arrays of samples
+# ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class _ArmModel:
+    """The arm chain reduced to what the kernel needs: every joint axis is
+    ± a coordinate axis of its frame, and the tip frame is parallel to the
+    last joint frame."""
+
+    axis: tuple[int, ...]  # 0, 1, 2 for x, y, z
+    axis_sign: tuple[float, ...]
+    offsets: tuple[tuple[float, float, float], ...]
+    p_tip: tuple[float, float, float]
+    lower: np.ndarray
+    upper: np.ndarray
+    middle: np.ndarray
+    span: np.ndarray
+    velocity: np.ndarray
+    # The same limits as lists, for the plain-float path.
+    lower_list: list[float]
+    upper_list: list[float]
+    middle_list: list[float]
+    span_list: list[float]
+
+
+@functools.cache
+def _arm_model(side: str) -> _ArmModel:
+    c = chain.arm_chain(side)
+    axis, sign = [], []
+    for name, a in zip(c.joints, c.axes):
+        i = int(np.argmax(np.abs(a)))
+        if not np.allclose(np.abs(a), np.eye(3)[i]):
+            raise ValueError(f"joint {name!r} does not turn about a coordinate axis")
+        axis.append(i)
+        sign.append(float(np.sign(a[i])))
+    if not np.allclose(c.R_tip, np.eye(3)):
+        raise ValueError(f"{c.tip!r} is not parallel to its link frame")
+    joints = [spec.JOINT_BY_NAME[name] for name in c.joints]
+    lower = np.array([j.lower for j in joints])
+    upper = np.array([j.upper for j in joints])
+    return _ArmModel(
+        axis=tuple(axis),
+        axis_sign=tuple(sign),
+        offsets=tuple(tuple(map(float, o)) for o in c.offsets),
+        p_tip=tuple(map(float, c.p_tip)),
+        lower=lower,
+        upper=upper,
+        middle=0.5 * (lower + upper),
+        span=upper - lower,
+        velocity=np.array([j.velocity for j in joints]),
+        lower_list=lower.tolist(),
+        upper_list=upper.tolist(),
+        middle_list=(0.5 * (lower + upper)).tolist(),
+        span_list=(upper - lower).tolist(),
+    )
+
+
+def _forward(m: _ArmModel, s, c):
+    """Forward kinematics of the arm.
+
+    ``s`` and ``c`` hold sin θ_i and cos θ_i (s already times the axis sign),
+    each entry a float or an array of samples. Returns R_TH as nine entries
+    (row-major), p_TH as three, and every joint's axis and origin in T, for
+    :func:`_jacobian`. Turning about a coordinate axis only mixes two columns
+    of R, which is what makes this cheap.
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px = py = pz = 0.0
+    axes, origins = [], []
+    for i in range(7):
+        ox, oy, oz = m.offsets[i]
+        px = px + r00 * ox + r01 * oy + r02 * oz
+        py = py + r10 * ox + r11 * oy + r12 * oz
+        pz = pz + r20 * ox + r21 * oy + r22 * oz
+        si, ci, a, g = s[i], c[i], m.axis[i], m.axis_sign[i]
+        if a == 0:
+            r01, r02 = ci * r01 + si * r02, ci * r02 - si * r01
+            r11, r12 = ci * r11 + si * r12, ci * r12 - si * r11
+            r21, r22 = ci * r21 + si * r22, ci * r22 - si * r21
+            axes.append((g * r00, g * r10, g * r20))
+        elif a == 1:
+            r00, r02 = ci * r00 - si * r02, si * r00 + ci * r02
+            r10, r12 = ci * r10 - si * r12, si * r10 + ci * r12
+            r20, r22 = ci * r20 - si * r22, si * r20 + ci * r22
+            axes.append((g * r01, g * r11, g * r21))
+        else:
+            r00, r01 = ci * r00 + si * r01, ci * r01 - si * r00
+            r10, r11 = ci * r10 + si * r11, ci * r11 - si * r10
+            r20, r21 = ci * r20 + si * r21, ci * r21 - si * r20
+            axes.append((g * r02, g * r12, g * r22))
+        origins.append((px, py, pz))
+    ox, oy, oz = m.p_tip
+    tip = (
+        px + r00 * ox + r01 * oy + r02 * oz,
+        py + r10 * ox + r11 * oy + r12 * oz,
+        pz + r20 * ox + r21 * oy + r22 * oz,
+    )
+    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), tip, (axes, origins)
+
+
+def _jacobian(tip, frames):
+    """The task-weighted geometric Jacobian as six rows of seven entries:
+    rows 0–2 the joint axes, rows 3–5 axis × (p_TH − origin) / L."""
+    tx, ty, tz = tip
+    J = ([], [], [], [], [], [])
+    inv_l = 1.0 / TASK_LENGTH
+    for (wx, wy, wz), (qx, qy, qz) in zip(*frames):
+        dx, dy, dz = (tx - qx) * inv_l, (ty - qy) * inv_l, (tz - qz) * inv_l
+        J[0].append(wx)
+        J[1].append(wy)
+        J[2].append(wz)
+        J[3].append(wy * dz - wz * dy)
+        J[4].append(wz * dx - wx * dz)
+        J[5].append(wx * dy - wy * dx)
+    return J
+
+
+def _damping(w: np.ndarray, p: ArmIkParams) -> np.ndarray:
+    """λ² of the manipulability-dependent law, plus the factorization floor."""
+    shortfall = np.clip(1.0 - w / p.damping_onset, 0.0, None)
+    return (p.max_damping * shortfall) ** 2 + _EPS_DAMPING
+
+
+def _damping_one(w: float, p: ArmIkParams) -> float:
+    """:func:`_damping` for one sample."""
+    shortfall = max(0.0, 1.0 - w / p.damping_onset)
+    return (p.max_damping * shortfall) ** 2 + _EPS_DAMPING
+
+
+def _check_side(side: str) -> _ArmModel:
+    if side not in spec.SIDES:
+        raise ValueError(f"side must be 'l' or 'r', got {side!r}")
+    return _arm_model(side)
+
+
+# ---------------------------------------------------------------------------
+# One sample: the 1 kHz path
+# ---------------------------------------------------------------------------
+
+
+def _error_one(Rd, pd, R, p):
+    """dx (task-weighted, six floats), |Δp| (m) and |ΔR| (rad) for one sample."""
+    (d00, d01, d02, d10, d11, d12, d20, d21, d22) = Rd
+    (r00, r01, r02, r10, r11, r12, r20, r21, r22) = R
+    # R_err = R_TH* R_THᵀ: rows of R* dotted with rows of R.
+    e = log_so3_scalar((
+        d00 * r00 + d01 * r01 + d02 * r02, d00 * r10 + d01 * r11 + d02 * r12, d00 * r20 + d01 * r21 + d02 * r22,
+        d10 * r00 + d11 * r01 + d12 * r02, d10 * r10 + d11 * r11 + d12 * r12, d10 * r20 + d11 * r21 + d12 * r22,
+        d20 * r00 + d21 * r01 + d22 * r02, d20 * r10 + d21 * r11 + d22 * r12, d20 * r20 + d21 * r21 + d22 * r22,
+    ))
+    ex, ey, ez = pd[0] - p[0], pd[1] - p[1], pd[2] - p[2]
+    inv_l = 1.0 / TASK_LENGTH
+    dx = [e[0], e[1], e[2], ex * inv_l, ey * inv_l, ez * inv_l]
+    return dx, math.sqrt(ex * ex + ey * ey + ez * ez), math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
+
+
+def solve_arm_ik(
+    side: str,
+    R_TH: np.ndarray,
+    p_TH: np.ndarray,
+    q_start: np.ndarray,
+    params: ArmIkParams = ArmIkParams(),
+) -> ArmIkSolution:
+    """Arm angles that put the hand's tool centre point H at X_TH, by Eq. 7
+    iterated from ``q_start``.
+
+    side: ``"l"`` or ``"r"``.
+    R_TH: ``(3, 3)`` target orientation of H (``{side}_hand_tcp``) in the
+        torso frame T.
+    p_TH: ``(3,)`` target position of H in T (m).
+    q_start: ``(7,)`` initial joint angles (rad), usually the previous
+        solution. Must be finite.
+
+    A non-finite target is not an error: it returns q_start with status
+    NON_FINITE_TARGET. For a batch of targets use :func:`solve_arm_ik_batch`.
+    """
+    m = _check_side(side)
+    R_TH = np.asarray(R_TH, dtype=float)
+    p_TH = np.asarray(p_TH, dtype=float)
+    q_start = np.asarray(q_start, dtype=float)
+    if R_TH.shape != (3, 3) or p_TH.shape != (3,) or q_start.shape != (7,):
+        raise ValueError(
+            f"expected R_TH (3, 3), p_TH (3,), q_start (7,), got {R_TH.shape}, {p_TH.shape}, "
+            f"{q_start.shape} (use solve_arm_ik_batch for batches)"
+        )
+    q = q_start.tolist()
+    if not all(map(math.isfinite, q)):
+        raise ValueError("q_start must be finite")
+    Rd = R_TH.ravel().tolist()
+    pd = p_TH.tolist()
+    if not all(map(math.isfinite, Rd + pd)):
+        return ArmIkSolution(
+            q_start.copy(), IkStatus.NON_FINITE_TARGET, False, math.inf, math.inf, 0, False,
+            bool(_at_limit(m, q_start)), 0.0, side,
+        )
+
+    sign = m.axis_sign
+    lower, upper, middle, span = m.lower_list, m.upper_list, m.middle_list, m.span_list
+    kappa, band = params.null_space_gain, params.null_space_band
+    max_step, clamp = params.max_step, params.clamp_to_limits
+    sin, cos = math.sin, math.cos
+
+    R, p, frames = _forward(m, [g * sin(x) for g, x in zip(sign, q)], [cos(x) for x in q])
+    dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
+    converged = False
+    iterations = 0
+    w = 0.0
+    while iterations < params.max_iterations:
+        iterations += 1
+        J = _jacobian(p, frames)
+        Jt = np.array(J)
+        A = Jt @ Jt.T
+        w = math.sqrt(max(np.linalg.det(A), 0.0))
+        if w < params.damping_onset:  # else λ = 0 and A is safely positive definite
+            A.flat[::7] += _damping_one(w, params)
+        # k on the joint with the smallest normalized margin.
+        margins = [min(x - lo, hi - x) / sp for x, lo, hi, sp in zip(q, lower, upper, span)]
+        i = margins.index(min(margins))
+        depth = band - margins[i]
+        k = 0.0 if depth <= 0.0 else kappa * depth * (span[i] if q[i] < middle[i] else -span[i])
+        # dθ = k + J#(dx − J k), which equals J# dx + (I − J# J) k.
+        dq = (Jt.T @ np.linalg.solve(A, [e - k * row[i] for e, row in zip(dx, J)])).tolist()
+        dq[i] += k
+        largest = max(map(abs, dq))
+        if not math.isfinite(largest):  # an absurdly distant (finite) target
+            break
+        scale = max_step / largest if largest > max_step else 1.0
+        q = [x + scale * d for x, d in zip(q, dq)]
+        if clamp:
+            q = [min(max(x, lo), hi) for x, lo, hi in zip(q, lower, upper)]
+        R, p, frames = _forward(m, [g * sin(x) for g, x in zip(sign, q)], [cos(x) for x in q])
+        dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
+        converged = pos_err < params.position_tolerance and rot_err < params.rotation_tolerance
+        if converged:
+            break
+
+    singular = w < params.singular_manipulability
+    if singular:
+        status = IkStatus.SINGULAR
+    elif converged:
+        status = IkStatus.CONVERGED
+    else:
+        status = IkStatus.NOT_CONVERGED
+    at_limit = any(x <= lo + _AT_LIMIT_TOL or x >= hi - _AT_LIMIT_TOL for x, lo, hi in zip(q, lower, upper))
+    return ArmIkSolution(
+        np.array(q), status, converged, pos_err, rot_err, iterations, singular, at_limit, w, side
+    )
+
+
+def _at_limit(m: _ArmModel, q: np.ndarray):
+    return np.any((q <= m.lower + _AT_LIMIT_TOL) | (q >= m.upper - _AT_LIMIT_TOL), axis=-1)
+
+
+# ---------------------------------------------------------------------------
+# A batch of samples: the pattern generator's path
+# ---------------------------------------------------------------------------
+
+
+def solve_arm_ik_batch(
+    side: str,
+    R_TH: np.ndarray,
+    p_TH: np.ndarray,
+    q_start: np.ndarray,
+    params: ArmIkParams = ArmIkParams(),
+) -> ArmIkBatchSolution:
+    """:func:`solve_arm_ik` for every sample of a batch, with the same
+    semantics sample by sample.
+
+    R_TH: ``(..., 3, 3)``, p_TH: ``(..., 3)`` (m), q_start: ``(..., 7)`` (rad);
+    the three batch shapes broadcast against each other. Samples leave the
+    iteration as soon as they converge.
+    """
+    m = _check_side(side)
+    R_TH = np.asarray(R_TH, dtype=float)
+    p_TH = np.asarray(p_TH, dtype=float)
+    q_start = np.asarray(q_start, dtype=float)
+    if R_TH.shape[-2:] != (3, 3) or p_TH.shape[-1:] != (3,) or q_start.shape[-1:] != (7,):
+        raise ValueError(
+            f"expected R_TH (..., 3, 3), p_TH (..., 3), q_start (..., 7), got {R_TH.shape}, "
+            f"{p_TH.shape}, {q_start.shape}"
+        )
+    try:
+        batch = np.broadcast_shapes(R_TH.shape[:-2], p_TH.shape[:-1], q_start.shape[:-1])
+    except ValueError:
+        raise ValueError(
+            f"batch shapes of R_TH {R_TH.shape}, p_TH {p_TH.shape}, q_start {q_start.shape} do not broadcast"
+        ) from None
+    if not np.isfinite(q_start).all():
+        raise ValueError("q_start must be finite")
+    Rd = np.broadcast_to(R_TH, batch + (3, 3)).reshape(-1, 3, 3)
+    pd = np.broadcast_to(p_TH, batch + (3,)).reshape(-1, 3)
+    q = np.broadcast_to(q_start, batch + (7,)).reshape(-1, 7).copy()
+    n = q.shape[0]
+
+    finite = np.isfinite(Rd).all(axis=(1, 2)) & np.isfinite(pd).all(axis=1)
+    pos_err = np.full(n, math.inf)
+    rot_err = np.full(n, math.inf)
+    iterations = np.zeros(n, dtype=int)
+    converged = np.zeros(n, dtype=bool)
+    w_last = np.zeros(n)
+
+    active = np.flatnonzero(finite)
+    sign = np.array(m.axis_sign)
+    Ja, dxa = _eval_many(m, sign, Rd[active], pd[active], q[active], pos_err, rot_err, active)
+    for _ in range(params.max_iterations):
+        if active.size == 0:
+            break
+        iterations[active] += 1
+        qa = q[active]
+        A = Ja @ np.swapaxes(Ja, 1, 2)
+        w = np.sqrt(np.clip(np.linalg.det(A), 0.0, None))
+        w_last[active] = w
+        A += _damping(w, params)[:, None, None] * np.eye(6)
+        margins = np.minimum(qa - m.lower, m.upper - qa) / m.span
+        i = np.argmin(margins, axis=1)
+        rows = np.arange(active.size)
+        depth = np.clip(params.null_space_band - margins[rows, i], 0.0, None)
+        towards_middle = np.where(qa[rows, i] < m.middle[i], m.span[i], -m.span[i])
+        k = params.null_space_gain * depth * towards_middle
+        b = dxa - k[:, None] * Ja[rows, :, i]
+        dq = np.einsum("nji,nj->ni", Ja, np.linalg.solve(A, b[..., None])[..., 0])
+        dq[rows, i] += k
+        largest = np.abs(dq).max(axis=1)
+        stalled = ~np.isfinite(largest)  # absurdly distant (finite) targets
+        dq[stalled] = 0.0
+        largest[stalled] = 0.0
+        dq *= (params.max_step / np.maximum(largest, params.max_step))[:, None]
+        qa = qa + dq
+        if params.clamp_to_limits:
+            qa = np.clip(qa, m.lower, m.upper)
+        q[active] = qa
+        Ja, dxa = _eval_many(m, sign, Rd[active], pd[active], qa, pos_err, rot_err, active)
+        done = (pos_err[active] < params.position_tolerance) & (rot_err[active] < params.rotation_tolerance)
+        converged[active[done]] = True
+        keep = ~(done | stalled)
+        active, Ja, dxa = active[keep], Ja[keep], dxa[keep]
+
+    singular = finite & (w_last < params.singular_manipulability)
+    status = np.full(n, int(IkStatus.NOT_CONVERGED))
+    status[converged] = IkStatus.CONVERGED
+    status[singular] = IkStatus.SINGULAR
+    status[~finite] = IkStatus.NON_FINITE_TARGET
+    return ArmIkBatchSolution(
+        q=q.reshape(batch + (7,)),
+        status=status.reshape(batch),
+        converged=converged.reshape(batch),
+        position_error=pos_err.reshape(batch),
+        rotation_error=rot_err.reshape(batch),
+        iterations=iterations.reshape(batch),
+        singular=singular.reshape(batch),
+        at_limit=_at_limit(m, q).reshape(batch),
+        manipulability=w_last.reshape(batch),
+        side=side,
+    )
+
+
+def _eval_many(m, sign, Rd, pd, q, pos_err, rot_err, index):
+    """Jacobian ``(n, 6, 7)`` and task-weighted error ``(n, 6)`` of the samples
+    ``index``; writes their errors into ``pos_err`` and ``rot_err``."""
+    s = (np.sin(q) * sign).T
+    c = np.cos(q).T
+    R9, p3, frames = _forward(m, s, c)
+    J_rows = _jacobian(p3, frames)
+    # Entries that no joint touches are still plain floats: assign to broadcast.
+    n = q.shape[0]
+    R = np.empty((9, n))
+    p = np.empty((3, n))
+    J = np.empty((6, 7, n))
+    for j, entry in enumerate(R9):
+        R[j] = entry
+    for j, entry in enumerate(p3):
+        p[j] = entry
+    for r, row in enumerate(J_rows):
+        for j, entry in enumerate(row):
+            J[r, j] = entry
+    R = R.T.reshape(n, 3, 3)
+    p = p.T
+    J = np.ascontiguousarray(J.transpose(2, 0, 1))
+    e_rot = log_so3(Rd @ np.swapaxes(R, 1, 2))
+    e_pos = pd - p
+    pos_err[index] = np.linalg.norm(e_pos, axis=1)
+    rot_err[index] = np.linalg.norm(e_rot, axis=1)
+    return J, np.concatenate([e_rot, e_pos / TASK_LENGTH], axis=1)
+
+
+# ---------------------------------------------------------------------------
+# Emergency modes (Sec. 5)
+# ---------------------------------------------------------------------------
+
+
+class EmergencyMode(enum.Enum):
+    """What an arm does when its IK fails; chosen per hand by the scenario."""
+
+    RELEASE = "release"  # a hand in the air: stop fixing it, hold the arm
+    LIMP = "limp"  # a hand grasping something fixed: cut the arm's power
+
+
+class ArmStatus(enum.IntEnum):
+    """State of one arm's command; an int so that it fits Drake state."""
+
+    OK = 0
+    RELEASED = 1
+    LIMP = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmCommand:
+    """Desired state for one arm's PD servos.
+
+    q: ``(7,)`` desired joint angles (rad). Pass it as the next tick's q_start.
+    v: ``(7,)`` desired joint velocities (rad/s).
+    status: the :class:`ArmStatus`.
+    engaged: an emergency began on this tick (the previous status was OK),
+        so a caller that counts emergencies adds one.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    status: ArmStatus
+    engaged: bool
+
+
+def arm_command(
+    mode: EmergencyMode,
+    solution: ArmIkSolution,
+    q_previous_command: np.ndarray,
+    q_measured: np.ndarray,
+    v_measured: np.ndarray,
+    dt: float,
+    previous_status: ArmStatus = ArmStatus.OK,
+) -> ArmCommand:
+    """The arm's PD set-point for this tick, from this tick's IK solution.
+
+    mode: the emergency mode of this hand.
+    solution: this tick's :func:`solve_arm_ik`, started from last tick's
+        command (``ArmCommand.q``).
+    q_previous_command: ``(7,)`` last tick's commanded angles (rad).
+    q_measured, v_measured: ``(7,)`` encoder angles (rad) and velocities
+        (rad/s) of this arm.
+    dt: the control period (s).
+    previous_status: last tick's status, to flag the start of an emergency.
+
+    When the solution is OK the command is the solution, with the velocity
+    feed-forward (q − q_previous_command) / dt clipped to the joints' velocity
+    limits. Otherwise:
+
+    RELEASE: the hand is no longer fixed and the arm holds still: q = the
+    previous command, v = 0.
+
+    LIMP: the arm's power is cut. Drake's implicit PD gains cannot change after
+    Finalize, so the cut is modelled by making the PD error vanish: q = the
+    measured angles, v = the measured velocities. The servo torque
+    Kp (q_d − q) + Kd (v_d − v) is then zero up to the lag of the held
+    command, one or two 1 ms ticks: a residual viscous torque of about
+    Kp · Δt · v (4 N·m·s/rad on the shoulder, Kp = 4000, Δt = 1 ms), and the
+    reflected rotor inertia stays, as it does on a real unpowered geared arm.
+    Non-finite encoder readings fall back to RELEASE's hold.
+
+    Latching: the emergency holds for as long as the solve fails when started
+    from the held posture, and clears on the first tick whose solve succeeds
+    (converged, not singular, finite target). This needs no state of its own
+    because the caller passes ``ArmCommand.q`` as the next q_start: during
+    RELEASE that is the held posture, during LIMP the measured one. A target
+    that stays out of reach from there keeps the arm in its emergency, and on
+    recovery the command moves by at most ``max_iterations · max_step`` per
+    joint in one tick.
+
+    Neither branch produces a NaN.
+    """
+    if not isinstance(mode, EmergencyMode):
+        raise ValueError(f"mode must be an EmergencyMode, got {mode!r}")
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive, got {dt!r}")
+    q_prev = np.asarray(q_previous_command, dtype=float)
+    if q_prev.shape != (7,) or not np.isfinite(q_prev).all():
+        raise ValueError("q_previous_command must be a finite (7,) array")
+    if solution.ok:
+        m = _check_side(solution.side)
+        v = np.clip((solution.q - q_prev) / dt, -m.velocity, m.velocity)
+        return ArmCommand(solution.q, v, ArmStatus.OK, False)
+    engaged = previous_status == ArmStatus.OK
+    if mode is EmergencyMode.LIMP:
+        q_meas = np.asarray(q_measured, dtype=float)
+        v_meas = np.asarray(v_measured, dtype=float)
+        if q_meas.shape != (7,) or v_meas.shape != (7,):
+            raise ValueError("q_measured and v_measured must be (7,) arrays")
+        if np.isfinite(q_meas).all() and np.isfinite(v_meas).all():
+            return ArmCommand(q_meas.copy(), v_meas.copy(), ArmStatus.LIMP, engaged)
+        return ArmCommand(q_prev.copy(), np.zeros(7), ArmStatus.LIMP, engaged)
+    return ArmCommand(q_prev.copy(), np.zeros(7), ArmStatus.RELEASED, engaged)

@@ -1,0 +1,420 @@
+"""Arm IK (Eq. 7), its emergency modes (Sec. 5) and the rotation helpers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.math import RotationMatrix
+
+from handwalk.kinematics import chain
+from handwalk.kinematics.arm_ik import (
+    ArmIkParams,
+    ArmStatus,
+    EmergencyMode,
+    IkStatus,
+    arm_command,
+    solve_arm_ik,
+    solve_arm_ik_batch,
+)
+from handwalk.kinematics.rotations import exp_so3, log_so3, log_so3_scalar, rot_z, yaw_of
+from handwalk.model import robot, spec
+from handwalk.model.plant import make_nominal_model
+
+SIDES = spec.SIDES
+DT = 1e-3
+
+
+def _limits(side):
+    joints = [spec.JOINT_BY_NAME[f"{side}_{j}"] for j in spec.ARM_JOINTS]
+    return np.array([j.lower for j in joints]), np.array([j.upper for j in joints])
+
+
+def _nominal_arm(side):
+    return robot.nominal_joint_angles()[robot.ARM[side]]
+
+
+def _rotation_error(R_a, R_b):
+    return np.linalg.norm(log_so3(R_a @ np.swapaxes(R_b, -1, -2)), axis=-1)
+
+
+@pytest.fixture(scope="module")
+def drake_fk():
+    """X_TH of ``{side}_hand_tcp`` from Drake's MultibodyPlant, for arm angles."""
+    nominal = make_nominal_model()
+    plant, model, index = nominal.plant, nominal.model, nominal.index
+    ctx = plant.CreateDefaultContext()
+    torso = plant.GetFrameByName(spec.ROOT_LINK, model)
+
+    def fk(side, q_arm):
+        tcp = plant.GetFrameByName(f"{side}_hand_tcp", model)
+        q = plant.GetPositions(ctx)
+        q[index.q_joint[robot.ARM[side]]] = q_arm
+        plant.SetPositions(ctx, q)
+        X = plant.CalcRelativeTransform(ctx, torso, tcp)
+        return X.rotation().matrix(), X.translation()
+
+    return fk
+
+
+# ---------------------------------------------------------------------------
+# Rotation helpers
+# ---------------------------------------------------------------------------
+
+
+def test_log_is_the_inverse_of_exp_up_to_pi():
+    """log(exp(w)) = w for angles from 0 to just below π, including the
+    branch switch at π/2; at π the axis is recovered up to sign."""
+    rng = np.random.default_rng(1)
+    axis = rng.normal(size=(4000, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    angle = np.concatenate([rng.uniform(0, np.pi - 1e-6, 3990), [0.0, 1e-12, 1e-7, np.pi / 2, np.pi - 1e-9] * 2])
+    w = axis * angle[:, None]
+    np.testing.assert_allclose(log_so3(exp_so3(w)), w, atol=1e-8)
+    w_pi = log_so3(exp_so3(axis[:50] * np.pi))
+    np.testing.assert_allclose(np.abs(np.sum(w_pi * axis[:50], axis=1)), np.pi, atol=1e-12)
+
+
+def test_log_matches_drake_and_the_scalar_version():
+    """log_so3 agrees with Drake's angle-axis of the same matrix, and
+    log_so3_scalar agrees with log_so3."""
+    rng = np.random.default_rng(2)
+    w = rng.normal(size=(300, 3))
+    w *= (rng.uniform(0, np.pi, 300) / np.linalg.norm(w, axis=1))[:, None]
+    R = exp_so3(w)
+    for Ri, wi in zip(R, log_so3(R)):
+        aa = RotationMatrix(Ri).ToAngleAxis()
+        np.testing.assert_allclose(wi, aa.axis() * aa.angle(), atol=1e-9)
+        np.testing.assert_allclose(log_so3_scalar(Ri.ravel().tolist()), wi, atol=1e-12)
+
+
+def test_yaw_of_a_yaw_matrix():
+    """yaw_of(rot_z(ψ)) = ψ for ψ in (−π, π)."""
+    psi = np.linspace(-3.1, 3.1, 51)
+    np.testing.assert_allclose(yaw_of(rot_z(psi)), psi, atol=1e-14)
+
+
+# ---------------------------------------------------------------------------
+# Eq. 7 solves
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_round_trip_through_drake_fk(side, drake_fk):
+    """For 1000 random reachable hand poses (Drake's FK of random angles
+    inside the limits), a solve started 0.1 rad (rms per joint) away either
+    reports a failure or gives angles whose Drake FK is within 0.1 mm and
+    1e-3 rad of the target; and at least 95 % of the solves succeed."""
+    lo, hi = _limits(side)
+    rng = np.random.default_rng(3)
+    q_true = rng.uniform(lo, hi, (1000, 7))
+    targets = [drake_fk(side, q) for q in q_true]
+    R_TH = np.array([t[0] for t in targets])
+    p_TH = np.array([t[1] for t in targets])
+    q_start = np.clip(q_true + rng.normal(0.0, 0.1, q_true.shape), lo, hi)
+
+    sol = solve_arm_ik_batch(side, R_TH, p_TH, q_start, ArmIkParams(max_iterations=30))
+    assert np.isfinite(sol.q).all()
+    assert sol.ok.mean() >= 0.95
+    for i in np.flatnonzero(sol.ok):
+        R, p = drake_fk(side, sol.q[i])
+        assert np.linalg.norm(p - p_TH[i]) < 1e-4
+        assert _rotation_error(R, R_TH[i]) < 1e-3
+    failed = ~sol.ok
+    assert (sol.status[failed] != IkStatus.CONVERGED).all()
+    assert np.all((sol.q >= lo) & (sol.q <= hi))
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_single_sample_matches_batch(side):
+    """solve_arm_ik (plain floats) and solve_arm_ik_batch (arrays) take the
+    same steps: same angles to 1e-9 rad, same status and iteration count."""
+    lo, hi = _limits(side)
+    rng = np.random.default_rng(4)
+    q_true = rng.uniform(lo, hi, (100, 7))
+    R_TH, p_TH = chain.arm_chain(side).forward(q_true)
+    q_start = np.clip(q_true + rng.normal(0.0, 0.2, q_true.shape), lo, hi)
+    params = ArmIkParams(max_iterations=12)
+    batch = solve_arm_ik_batch(side, R_TH, p_TH, q_start, params)
+    for i in range(100):
+        one = solve_arm_ik(side, R_TH[i], p_TH[i], q_start[i], params)
+        assert np.abs(one.q - batch.q[i]).max() < 1e-9
+        assert one.status == batch.status[i] and one.iterations == batch.iterations[i]
+        assert one.converged == batch.converged[i] and one.at_limit == batch.at_limit[i]
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_a_control_tick_converges_in_one_or_two_steps(side):
+    """At 1 kHz the hand target moves at most a few mm and mrad per tick: from
+    the last solution, one or two steps reach the 0.1 mm tolerance."""
+    rng = np.random.default_rng(5)
+    q = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q)
+    for _ in range(200):
+        R = exp_so3(rng.normal(0.0, 2e-3, 3)) @ R0
+        p = p0 + rng.normal(0.0, 2e-3, 3)
+        sol = solve_arm_ik(side, R, p, q)
+        assert sol.ok and sol.iterations <= 2
+        assert sol.position_error < 1e-4 and sol.rotation_error < 1e-3
+
+
+def _track(side, R_TH, p_TH, params):
+    """Solve every sample of a hand trajectory in turn, each from the last."""
+    q = _nominal_arm(side)
+    out = []
+    for R, p in zip(R_TH, p_TH):
+        sol = solve_arm_ik(side, R, p, q, params)
+        q = sol.q
+        out.append(sol)
+    return out
+
+
+def test_null_space_term_keeps_the_joints_inside_their_limits():
+    """The right hand turns 1.5 rad clockwise about the vertical through its
+    own centre over 3 s at 1 kHz, its position fixed. With k = 0 (and no
+    clamping) the minimum-norm solution drives a joint past its limit; with
+    the paper's k (move the joint nearest its limit away from it) every joint
+    stays inside while the hand tracks to 0.1 mm."""
+    side = "r"
+    lo, hi = _limits(side)
+    R0, p0 = chain.arm_chain(side).forward(_nominal_arm(side))
+    n = 3000
+    R_TH = rot_z(np.linspace(0.0, -1.5, n)) @ R0
+    p_TH = np.broadcast_to(p0, (n, 3))
+
+    free = ArmIkParams(null_space_gain=0.0, clamp_to_limits=False)
+    q_free = np.array([s.q for s in _track(side, R_TH, p_TH, free)])
+    assert np.any((q_free < lo) | (q_free > hi))
+
+    guarded = ArmIkParams(clamp_to_limits=False)
+    sols = _track(side, R_TH, p_TH, guarded)
+    q = np.array([s.q for s in sols])
+    assert np.all((q > lo) & (q < hi))
+    assert all(s.ok and s.position_error < 1e-4 for s in sols)
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_a_comfortable_arm_with_a_fixed_target_holds_still(side):
+    """With every joint outside the null-space band (the nominal posture) and
+    the hand target fixed, a second of 1 kHz ticks leaves the arm where it is:
+    no self-motion and no drift."""
+    q = _nominal_arm(side)
+    R_TH, p_TH = chain.arm_chain(side).forward(q)
+    for _ in range(1000):
+        sol = solve_arm_ik(side, R_TH, p_TH, q)
+        assert sol.ok
+        q = sol.q
+    np.testing.assert_allclose(q, _nominal_arm(side), atol=1e-12)
+
+
+def test_null_space_motion_leaves_the_hand_in_place():
+    """With the target fixed and a joint inside the band near its limit,
+    repeated ticks move that joint towards the middle of its range (the
+    smallest normalized margin grows) while the hand stays within tolerance
+    of the target."""
+    side = "r"
+    lo, hi = _limits(side)
+    q = _nominal_arm(side).copy()
+    q[4] = 1.6  # wrist yaw 0.2 rad from its upper limit
+    R_TH, p_TH = chain.arm_chain(side).forward(q)
+
+    def worst_margin(q):
+        return np.min(np.minimum(q - lo, hi - q) / (hi - lo))
+
+    before = worst_margin(q)
+    for _ in range(1000):
+        sol = solve_arm_ik(side, R_TH, p_TH, q)
+        assert sol.ok
+        q = sol.q
+    assert worst_margin(q) > before + 0.05
+    R, p = chain.arm_chain(side).forward(q)
+    assert np.linalg.norm(p - p_TH) < 1e-4 and _rotation_error(R, R_TH) < 1e-3
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_clamping_keeps_the_solution_inside_the_limits(side):
+    """With clamping on (the default) no solve ever leaves the joint limits,
+    even when the target is out of reach; a hand pulled 2 m away stretches
+    the arm until the elbow sits on its straight limit, reported at_limit."""
+    lo, hi = _limits(side)
+    rng = np.random.default_rng(6)
+    q_start = rng.uniform(lo, hi, (300, 7))
+    p_TH = rng.uniform(-1.5, 1.5, (300, 3))
+    sol = solve_arm_ik_batch(side, np.eye(3), p_TH, q_start)
+    assert np.all((sol.q >= lo) & (sol.q <= hi))
+    q0 = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q0)
+    far = solve_arm_ik(side, R0, p0 + [2.0, 0.0, 0.0], q0, ArmIkParams(max_iterations=30))
+    assert far.at_limit and not far.ok and far.q[3] == hi[3] == 0.0
+
+
+def _straight_arm(side):
+    q = _nominal_arm(side).copy()
+    q[3] = 0.0
+    R, p = chain.arm_chain(side).forward(q)
+    p_shoulder = chain.arm_chain(side).joint_frames(q)[1][0]
+    return q, R, p, (p - p_shoulder) / np.linalg.norm(p - p_shoulder)
+
+
+@pytest.mark.parametrize("beyond", [0.0, 0.01])
+def test_straight_arm_is_a_singular_emergency(beyond):
+    """With the elbow straight the 6×7 Jacobian loses rank (manipulability
+    0): holding that pose, or reaching 1 cm further along the arm, is reported
+    SINGULAR, and the damped step stays finite and small."""
+    q, R, p, along = _straight_arm("r")
+    sol = solve_arm_ik("r", R, p + beyond * along, q, ArmIkParams(max_iterations=30))
+    assert sol.status == IkStatus.SINGULAR and sol.singular and not sol.ok
+    assert np.isfinite(sol.q).all() and np.abs(sol.q - q).max() < 0.05
+
+
+def test_damping_and_null_space_bend_the_arm_out_of_the_singularity():
+    """From the straight-elbow singularity, a target 2 cm closer to the
+    shoulder is reached: the null-space term pushes the elbow off its
+    straight limit, and the damped inverse keeps the steps bounded. Without
+    k the arm stays stuck in the singularity: a Newton step cannot shorten a
+    straight arm, whose reach is stationary in the elbow angle."""
+    q, R, p, along = _straight_arm("r")
+    target = p - 0.02 * along
+    sol = solve_arm_ik("r", R, target, q, ArmIkParams(max_iterations=30))
+    assert sol.ok and sol.q[3] < -0.1
+    stuck = solve_arm_ik("r", R, target, q, ArmIkParams(max_iterations=30, null_space_gain=0.0))
+    assert stuck.status == IkStatus.SINGULAR and abs(stuck.q[3]) < 1e-6
+
+
+def test_non_finite_targets_in_a_batch_return_the_start():
+    """In a batch, NaN or infinite targets return their q_start with status
+    NON_FINITE_TARGET, and the other samples are solved as usual."""
+    side = "l"
+    q0 = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q0)
+    p_TH = np.array([p0 + [0.01, 0, 0], [np.nan, 0, 0], p0, [0, np.inf, 0]])
+    R_TH = np.array([R0, R0, np.full((3, 3), np.nan), R0])
+    sol = solve_arm_ik_batch(side, R_TH, p_TH, q0)
+    assert sol.status.tolist() == [IkStatus.CONVERGED] + [IkStatus.NON_FINITE_TARGET] * 3
+    assert np.isfinite(sol.q).all()
+    np.testing.assert_array_equal(sol.q[1:], np.broadcast_to(q0, (3, 7)))
+    assert sol.sample(0).ok and not sol.sample(2).ok
+
+
+# ---------------------------------------------------------------------------
+# Emergency modes
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("mode", list(EmergencyMode))
+@pytest.mark.parametrize("target", ["far", "nan"])
+def test_out_of_reach_or_nan_target_is_an_emergency(mode, target):
+    """A hand target 2 m away, or NaN, raises nothing, produces no NaN and
+    puts the arm in its emergency: RELEASE holds the previous command with
+    zero velocity, LIMP follows the encoders."""
+    side = "r"
+    q_prev = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q_prev)
+    p = p0 + [2.0, 0.0, 0.0] if target == "far" else np.array([np.nan, 0.0, 0.0])
+    sol = solve_arm_ik(side, R0, p, q_prev)
+    assert not sol.ok and np.isfinite(sol.q).all()
+    if target == "far":
+        assert sol.status in (IkStatus.NOT_CONVERGED, IkStatus.SINGULAR)
+    else:
+        assert sol.status == IkStatus.NON_FINITE_TARGET
+
+    q_meas = q_prev + 0.01
+    v_meas = np.full(7, 0.2)
+    cmd = arm_command(mode, sol, q_prev, q_meas, v_meas, DT)
+    assert np.isfinite(cmd.q).all() and np.isfinite(cmd.v).all()
+    assert cmd.engaged
+    if mode is EmergencyMode.RELEASE:
+        assert cmd.status == ArmStatus.RELEASED
+        np.testing.assert_array_equal(cmd.q, q_prev)
+        np.testing.assert_array_equal(cmd.v, 0.0)
+    else:
+        assert cmd.status == ArmStatus.LIMP
+        np.testing.assert_array_equal(cmd.q, q_meas)
+        np.testing.assert_array_equal(cmd.v, v_meas)
+
+
+def test_limp_with_broken_encoders_holds_still():
+    """LIMP with NaN encoder readings falls back to holding the last command."""
+    side = "l"
+    q_prev = _nominal_arm(side)
+    sol = solve_arm_ik(side, np.eye(3), np.full(3, np.nan), q_prev)
+    cmd = arm_command(EmergencyMode.LIMP, sol, q_prev, np.full(7, np.nan), np.zeros(7), DT)
+    assert cmd.status == ArmStatus.LIMP
+    np.testing.assert_array_equal(cmd.q, q_prev)
+    np.testing.assert_array_equal(cmd.v, 0.0)
+
+
+@pytest.mark.parametrize("mode", list(EmergencyMode))
+def test_emergency_latches_until_the_target_is_reachable_again(mode):
+    """A 1 kHz loop (the caller feeds each command back as the next q_start):
+    the hand target jumps out of reach, the emergency engages once and holds
+    for as long as the target stays there, then clears on the first tick the
+    target is reachable from the held posture, and tracking resumes."""
+    side = "r"
+    q_cmd = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q_cmd)
+    targets = [p0] * 5 + [p0 + [1.0, 0.0, 0.0]] * 20 + [p0 + [0.002, 0.0, 0.0]] * 5
+    status = ArmStatus.OK
+    history, engaged = [], 0
+    for p in targets:
+        sol = solve_arm_ik(side, R0, p, q_cmd)
+        # The arm itself (encoders) rests where it was commanded.
+        cmd = arm_command(mode, sol, q_cmd, q_cmd, np.zeros(7), DT, status)
+        assert np.isfinite(cmd.q).all() and np.isfinite(cmd.v).all()
+        engaged += cmd.engaged
+        held = np.array_equal(cmd.q, q_cmd)
+        status, q_cmd = cmd.status, cmd.q
+        history.append((status, held))
+    emergency = ArmStatus.RELEASED if mode is EmergencyMode.RELEASE else ArmStatus.LIMP
+    assert [s for s, _ in history[:5]] == [ArmStatus.OK] * 5
+    assert all(s == emergency and held for s, held in history[5:25])
+    assert [s for s, _ in history[25:]] == [ArmStatus.OK] * 5
+    assert engaged == 1
+    R, p = chain.arm_chain(side).forward(q_cmd)
+    assert np.linalg.norm(p - targets[-1]) < 1e-4
+
+
+def test_ok_command_feeds_forward_the_velocity_within_limits():
+    """While the IK succeeds the command is the solution, with the velocity
+    (q − q_previous) / dt clipped to each joint's velocity limit."""
+    side = "r"
+    q_prev = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q_prev)
+    small = solve_arm_ik(side, R0, p0 + [1e-3, 0, 0], q_prev)
+    cmd = arm_command(EmergencyMode.RELEASE, small, q_prev, q_prev, np.zeros(7), DT)
+    assert cmd.status == ArmStatus.OK and not cmd.engaged
+    np.testing.assert_allclose(cmd.v, (small.q - q_prev) / DT)
+    big = solve_arm_ik(side, R0, p0 + [0.05, 0, 0], q_prev, ArmIkParams(max_iterations=20))
+    assert big.ok
+    cmd = arm_command(EmergencyMode.LIMP, big, q_prev, q_prev, np.zeros(7), DT)
+    limit = np.array([spec.JOINT_BY_NAME[f"{side}_{j}"].velocity for j in spec.ARM_JOINTS])
+    assert np.all(np.abs(cmd.v) <= limit) and np.any(np.abs(cmd.v) == limit)
+
+
+# ---------------------------------------------------------------------------
+# Arguments
+# ---------------------------------------------------------------------------
+
+
+def test_bad_arguments_raise_value_error():
+    """Bad sides, shapes, start angles, parameters and modes are caught with a
+    one-line ValueError."""
+    q = _nominal_arm("r")
+    with pytest.raises(ValueError, match="side"):
+        solve_arm_ik("x", np.eye(3), np.zeros(3), q)
+    with pytest.raises(ValueError, match="solve_arm_ik_batch"):
+        solve_arm_ik("r", np.eye(3)[None], np.zeros((1, 3)), q)
+    with pytest.raises(ValueError, match="q_start"):
+        solve_arm_ik("r", np.eye(3), np.zeros(3), np.full(7, np.nan))
+    with pytest.raises(ValueError, match="broadcast"):
+        solve_arm_ik_batch("r", np.zeros((4, 3, 3)), np.zeros((5, 3)), q)
+    with pytest.raises(ValueError, match="max_iterations"):
+        ArmIkParams(max_iterations=0)
+    with pytest.raises(ValueError, match="position_tolerance"):
+        ArmIkParams(position_tolerance=-1.0)
+    sol = solve_arm_ik("r", np.eye(3), np.full(3, math.nan), q)
+    with pytest.raises(ValueError, match="mode"):
+        arm_command("limp", sol, q, q, np.zeros(7), DT)
+    with pytest.raises(ValueError, match="dt"):
+        arm_command(EmergencyMode.LIMP, sol, q, q, np.zeros(7), 0.0)
