@@ -1,0 +1,68 @@
+"""Hand command sources: the desired hand poses in world, at 1 kHz.
+
+Every source outputs the 24-vector of :mod:`handwalk.systems.hand_pose_vector`
+(both hands, world frame) from discrete state updated every millisecond, so
+downstream systems see a sampled command exactly as from a real operator
+station.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT
+
+CONTROL_PERIOD_S = 1e-3
+
+
+def circle_offset(t: float, radius_m: float, period_s: float) -> np.ndarray:
+    """Offset (m, world) along a circle in the y–z plane that starts at its
+    lowest point at t = 0 and moves at constant speed 2πr/T."""
+    phase = 2.0 * math.pi * t / period_s
+    return np.array([0.0, radius_m * math.sin(phase), radius_m * (1.0 - math.cos(phase))])
+
+
+class ProfileHandCommand(LeafSystem):
+    """Hands held at their start poses, the ``moving`` ones optionally
+    following a circle (the ``stand`` and ``fixed_hand`` scenarios).
+
+    Output ``desired_hand_poses``: [R_WHl, p_WHl, R_WHr, p_WHr] (24).
+    """
+
+    def __init__(
+        self,
+        start_hand_poses: np.ndarray,
+        moving: list[str],
+        offset_m: np.ndarray,
+        radius_m: float = 0.0,
+        period_s: float = 1.0,
+    ):
+        super().__init__()
+        self.set_name("hand_command")
+        self._start = np.array(start_hand_poses, dtype=float)
+        for side in moving:
+            self._start[HAND_SLOT[side]][9:12] += offset_m
+        self._position_slots = [HAND_SLOT[s].start + 9 for s in moving]
+        self._radius = float(radius_m)
+        self._period = float(period_s)
+        state = self.DeclareDiscreteState(BasicVector(self._start))
+        self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
+        self.DeclareStateOutputPort("desired_hand_poses", state)
+
+    def _update(self, context, discrete_state):
+        # The value at the next tick, so that the sample held over
+        # [t + Δt, t + 2Δt) is the profile at t + Δt.
+        t = context.get_time() + CONTROL_PERIOD_S
+        out = self._start.copy()
+        if self._radius > 0.0:
+            d = circle_offset(t, self._radius, self._period)
+            for k in self._position_slots:
+                out[k : k + 3] += d
+        discrete_state.set_value(0, out)
+
+    @staticmethod
+    def size() -> int:
+        return HAND_COMMAND_SIZE

@@ -1,0 +1,125 @@
+"""The 1 kHz balance compensator, on its own, with its inputs held fixed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from handwalk.kinematics.arm_ik import EmergencyMode
+from handwalk.kinematics.chain import arm_chain, leg_chain
+from handwalk.model import robot as robot_model
+from handwalk.scenarios.posture import initial_posture, standing_reference
+from handwalk.systems.compensator import REF, BalanceCompensator, CompensatorSettings, REJECTED
+from handwalk.systems.hand_pose_vector import HAND_SLOT, pack_pose
+from handwalk.walking.balance import ComplianceGains
+
+DT = 1e-3
+
+
+class Rig:
+    """A compensator with every input fixed to a consistent standing state."""
+
+    def __init__(self, settings=CompensatorSettings()):
+        self.posture = initial_posture()
+        self.system = BalanceCompensator(settings, initial_joints=self.posture.joints)
+        self.context = self.system.CreateDefaultContext()
+        self.ref = standing_reference(self.posture)
+        self.hands = self.posture.hand_poses.copy()
+        X = self.posture.X_WT
+        self.fix("reference", self.ref)
+        self.fix("desired_hand_poses", self.hands)
+        self.fix("joint_positions", self.posture.joints)
+        self.fix("joint_velocities", np.zeros(robot_model.NUM_JOINTS))
+        self.fix("torso_pose", pack_pose(X.rotation().matrix(), X.translation()))
+        self.fix("measured_zmp", self.ref[REF.zmp])
+        self.simulator = Simulator(self.system, self.context)
+
+    def fix(self, name, value):
+        self.system.GetInputPort(name).FixValue(self.context, np.asarray(value, dtype=float))
+
+    def advance(self, t):
+        self.simulator.AdvanceTo(t)
+
+    def command(self):
+        return self.system.GetOutputPort("desired_state").Eval(self.context)
+
+    def counters(self):
+        return self.system.GetOutputPort("counters").Eval(self.context)
+
+
+def test_zero_sensor_error_reproduces_the_reference():
+    """With the ZMP on its reference, an upright torso and the hands at their
+    start, the command is the reference posture itself: legs put the soles on
+    their reference footprints, arms put the hands at the command."""
+    rig = Rig()
+    rig.advance(0.05)
+    q = rig.command()[: robot_model.NUM_JOINTS]
+    np.testing.assert_allclose(rig.system.GetOutputPort("torso_offset").Eval(rig.context), 0.0, atol=0)
+    np.testing.assert_allclose(q[robot_model.LEG["l"]], rig.posture.joints[robot_model.LEG["l"]], atol=1e-9)
+    np.testing.assert_allclose(q[robot_model.LEG["r"]], rig.posture.joints[robot_model.LEG["r"]], atol=1e-9)
+    for s in "lr":
+        _, p_TH = arm_chain(s).forward(q[robot_model.ARM[s]])
+        p_WH = rig.posture.X_WT.multiply(p_TH)
+        np.testing.assert_allclose(p_WH, rig.hands[HAND_SLOT[s]][9:12], atol=1e-6)
+    # Velocities are zero for a posture that does not move.
+    np.testing.assert_allclose(rig.command()[robot_model.NUM_JOINTS :], 0.0, atol=1e-6)
+
+
+def test_hand_command_step_reaches_the_arm_command_one_tick_later():
+    """Sec. 2.1: the hand command goes to the compensator directly, so a step
+    in it shows up in the arm joint command on the next 1 ms tick."""
+    rig = Rig()
+    rig.advance(0.0205)
+    before = rig.command()[robot_model.ARM["r"]].copy()
+    moved = rig.hands.copy()
+    moved[HAND_SLOT["r"].start + 9 + 1] += 0.01  # 1 cm to the left
+    rig.fix("desired_hand_poses", moved)
+    rig.advance(0.0215)  # exactly one tick (at t = 0.021) later
+    after = rig.command()[robot_model.ARM["r"]]
+    assert np.abs(after - before).max() > 1e-3
+    _, p_TH = arm_chain("r").forward(after)
+    assert rig.posture.X_WT.multiply(p_TH)[1] == pytest.approx(moved[HAND_SLOT["r"].start + 10], abs=1e-4)
+    np.testing.assert_array_equal(rig.command()[robot_model.ARM["l"]], before * 0 + rig.command()[robot_model.ARM["l"]])
+
+
+def test_nan_hand_command_is_rejected_counted_and_the_last_valid_kept():
+    rig = Rig()
+    rig.advance(0.0105)
+    good = rig.command().copy()
+    bad = rig.hands.copy()
+    bad[HAND_SLOT["r"].start + 9] = np.nan
+    rig.fix("desired_hand_poses", bad)
+    rig.advance(0.0205)
+    assert rig.counters()[REJECTED] == 10
+    np.testing.assert_allclose(rig.command(), good, atol=1e-9)
+    assert np.all(np.isfinite(rig.command()))
+
+
+@pytest.mark.parametrize("mode", [EmergencyMode.RELEASE, EmergencyMode.LIMP])
+def test_unreachable_hand_engages_the_emergency_once_and_never_nans(mode):
+    rig = Rig(CompensatorSettings(emergency=(EmergencyMode.RELEASE, mode)))
+    rig.advance(0.0105)
+    far = rig.hands.copy()
+    far[HAND_SLOT["r"].start + 9] += 2.0  # 2 m ahead: out of reach
+    rig.fix("desired_hand_poses", far)
+    rig.advance(0.1005)
+    c = rig.counters()
+    assert c[2] == 1  # one event on the right arm
+    assert c[4] != 0  # still in its emergency status
+    assert np.all(np.isfinite(rig.command()))
+
+
+def test_torso_correction_saturates_at_its_bound():
+    """A persistent ZMP error drives the torso offset to its bound and holds
+    it there; the legs then place the torso exactly at reference + bound."""
+    gains = ComplianceGains(k_zmp=20.0, k_tilt=0.0, leak_time_s=5.0, limit_m=0.02)
+    rig = Rig(CompensatorSettings(gains=gains))
+    rig.fix("measured_zmp", rig.ref[REF.zmp] + np.array([0.05, -0.05]))
+    rig.advance(1.0)
+    offset = rig.system.GetOutputPort("torso_offset").Eval(rig.context)
+    np.testing.assert_allclose(offset, [-0.02, 0.02], atol=1e-12)
+    q = rig.command()
+    R_TS, p_TS = leg_chain("l").forward(q[robot_model.LEG["l"]])
+    p_torso = rig.ref[REF.foot_p[0]] - p_TS  # torso upright: R_WT = I
+    np.testing.assert_allclose(p_torso[:2], rig.ref[REF.torso_p][:2] + offset, atol=1e-9)

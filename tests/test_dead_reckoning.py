@@ -1,0 +1,39 @@
+"""Dead reckoning from the support foot (handwalk.kinematics.dead_reckoning)."""
+
+import numpy as np
+import pytest
+
+from handwalk.kinematics.dead_reckoning import (
+    footprint_of,
+    sole_in_torso,
+    support_after,
+    torso_from_support,
+)
+from handwalk.kinematics.rotations import rot_x, rot_y, rot_z
+from handwalk.model import robot
+
+
+def test_torso_pose_round_trips_through_the_support_footprint():
+    """A torso placed anywhere over a flat support foot is recovered exactly
+    from the footprint, the IMU orientation and the leg encoders."""
+    rng = np.random.default_rng(11)
+    q = robot.nominal_joint_angles()
+    for _ in range(50):
+        legs = q[robot.LEG["l"]] + rng.uniform(-0.1, 0.1, 6)
+        R_TS, p_TS = sole_in_torso("l", legs)
+        # Choose the torso orientation so that the sole is flat (R_WS = Rz).
+        yaw = rng.uniform(-np.pi, np.pi)
+        R_WT = rot_z(yaw) @ R_TS.T
+        p_WS = np.array([rng.uniform(-2, 2), rng.uniform(-2, 2), 0.0])
+        p_WT = p_WS - R_WT @ p_TS
+        fp = footprint_of(R_WT, p_WT, R_TS, p_TS)
+        np.testing.assert_allclose(fp, [p_WS[0], p_WS[1], yaw], atol=1e-12)
+        np.testing.assert_allclose(torso_from_support(R_WT, fp, p_TS), p_WT, atol=1e-12)
+
+
+def test_support_switches_only_on_a_loaded_touchdown():
+    assert support_after("l", 500.0, 20.0, 150.0) == "l"
+    assert support_after("l", 300.0, 200.0, 150.0) == "l"  # loaded, but less than support
+    assert support_after("l", 200.0, 300.0, 150.0) == "r"
+    assert support_after("r", 300.0, 200.0, 150.0) == "l"
+    assert support_after("r", 10.0, 100.0, 150.0) == "r"
