@@ -1,0 +1,737 @@
+"""The simulated robot's sensors: encoders, torso IMU, wrist and foot F/T, ZMP.
+
+Controllers never read the simulated plant; they read these ports. One call,
+:func:`add_sensors`, wires all of them to a :class:`SimulatedRobot`.
+
+Sampling
+--------
+The plant is discrete (1 ms, DESIGN.md), and every reading here is a function
+of the plant's discrete state, of its *sampled* reaction forces
+(``use_sampled_output_ports``) and of the tick index, so every port is already
+a zero-order-held sample at the plant rate. No extra ZeroOrderHold is inserted:
+it would add one tick of latency and read zeros until its first sample. At a
+1 ms event a controller sees the state that the plant's previous step produced
+and the joint reaction forces of that same step. The F/T and ZMP read zero
+until the plant has taken its first step (Drake initialises sampled reaction
+forces to zero).
+
+Frames and units (monogram notation: ``p_WZ`` is the position of Z in W)
+------------------------------------------------------------------------
+* Encoders: joint positions (rad; m for the grippers) and velocities (rad/s;
+  m/s) of the 30 actuated joints, in actuator order :data:`spec.ACTUATED_JOINTS`.
+* IMU, frame I = ``imu`` on the torso: ``orientation`` is the quaternion
+  (w, x, y, z) of R_WI; ``angular_velocity`` is w_WI_I, the angular velocity of
+  I in W expressed in I (what a gyro measures), rad/s.
+* F/T, sensor frame S (``{s}_wrist_ft_site``, ``{s}_foot_ft_site``): the
+  6-vector [τ; f] (N·m; N) of the wrench that the outboard side (hand, or foot
+  plate and whatever touches it) exerts on the sensor body, about So,
+  expressed in S. A foot standing on the ground reads +z force (the robot's
+  weight minus the plate below the sensor); a hand pushed by f reads f plus
+  the hand's weight, which the user tares.
+* ZMP: p_WZ (m) in world, from the two foot sensors and the foot poses that
+  the controllers *believe* (an input port; never ground truth).
+
+Noise
+-----
+White Gaussian noise with the standard deviations of :class:`SensorNoise`,
+one fresh sample per tick. Sample k of a channel is a pure function of
+(scenario seed, sensor stream, k) (:class:`GaussianSequence`), so readings are
+reproducible from any Context, whatever the order in which the systems were
+built, with no seeding step; Drake's RandomSource would need
+``SetRandomContext`` on every new Context, and its default seeds depend on how
+many sources the process has constructed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import (
+    Diagram,
+    DiagramBuilder,
+    InputPort,
+    LeafSystem,
+    OutputPort,
+    ValueProducer,
+)
+from pydrake.systems.primitives import Adder, MatrixGain
+from pydrake.systems.sensors import Gyroscope
+
+from handwalk.model import spec
+from handwalk.model.plant import SimulatedRobot
+
+#: Standard gravity (m/s²), as in Drake's default plant.
+GRAVITY = 9.81
+#: Below this total normal force (N) the robot is taken to be in the air and
+#: the ZMP is undefined; p_WZ then reports the midpoint between the soles.
+MIN_NORMAL_FORCE_N = 10.0
+
+# Noise streams: each sensor draws from its own independent sequence.
+_STREAM_ENCODERS = 1
+_STREAM_IMU = 2
+_STREAM_FORCE_TORQUE = 3
+
+#: F/T sensors: (name, weld joint whose child is the outboard body, sensor frame).
+FT_SENSORS = tuple(
+    (f"{s}_{where}_ft", f"{s}_{weld}", f"{s}_{where}_ft_site")
+    for where, weld in (("wrist", "hand_weld"), ("foot", "sole_weld"))
+    for s in spec.SIDES
+)
+
+
+# ---------------------------------------------------------------------------
+# Configuration
+# ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class SensorNoise:
+    """Standard deviations of white sensor noise, one sample per tick.
+
+    encoder_rad: joint positions (rad; m for the grippers).
+    encoder_rad_s: joint velocities (rad/s; m/s).
+    imu_orientation_rad: attitude, per body axis of I (rad).
+    gyro_rad_s: angular velocity, per axis of I (rad/s).
+    force_n, torque_nm: every F/T channel, per axis of S (N; N·m).
+    """
+
+    encoder_rad: float = 0.0
+    encoder_rad_s: float = 0.0
+    imu_orientation_rad: float = 0.0
+    gyro_rad_s: float = 0.0
+    force_n: float = 0.0
+    torque_nm: float = 0.0
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field that is not a finite,
+        non-negative number (YAML loading may bypass ``__post_init__``)."""
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0.0:
+                raise ValueError(
+                    f"SensorNoise.{field.name} must be a finite standard deviation >= 0, got {value!r}"
+                )
+
+
+class GaussianSequence:
+    """Sample k of an n-channel white Gaussian sequence, zero mean, with
+    per-channel standard deviations ``std``.
+
+    Sample k is a pure function of (seed, stream, k): it is drawn in chunks of
+    :attr:`CHUNK` samples from a generator keyed by (seed, stream, chunk). The
+    last chunk is memoised; the memo is a cache of that pure function, not
+    simulation state, so rewinding or cloning a Context gives the same noise.
+    """
+
+    CHUNK = 1024
+
+    def __init__(self, std, seed: int, stream: int):
+        self._std = np.asarray(std, dtype=float)
+        if self._std.ndim != 1 or np.any(self._std < 0.0) or not np.all(np.isfinite(self._std)):
+            raise ValueError(f"std must be a 1-D array of finite values >= 0, got {std!r}")
+        self._key = (_check_seed(seed), int(stream))
+        self._chunk_index = -1
+        self._chunk = np.empty((0, self._std.size))
+
+    @property
+    def size(self) -> int:
+        return self._std.size
+
+    def sample(self, k: int) -> np.ndarray:
+        """Sample k >= 0 (read-only view, shape (n,))."""
+        chunk, row = divmod(int(k), self.CHUNK)
+        if chunk != self._chunk_index:
+            rng = np.random.default_rng([*self._key, chunk])
+            self._chunk = rng.standard_normal((self.CHUNK, self.size)) * self._std
+            self._chunk.flags.writeable = False
+            self._chunk_index = chunk
+        return self._chunk[row]
+
+
+def _check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+def _tick(time_s: float, period_s: float) -> int:
+    """Index k of the sample held over [k·h, (k+1)·h); the 1e-6 absorbs the
+    rounding of event times."""
+    return int(math.floor(time_s / period_s + 1e-6))
+
+
+# ---------------------------------------------------------------------------
+# Pure math: quaternions, wrenches, centre of pressure, ZMP
+# ---------------------------------------------------------------------------
+
+
+def quaternion_right_matrix(q_BC: np.ndarray) -> np.ndarray:
+    """The 4×4 matrix M with q_AB ⊗ q_BC = M · q_AB (quaternions w, x, y, z).
+
+    It makes q_WI = q_WT ⊗ q_TI a fixed linear map of the state's q_WT.
+    """
+    w, x, y, z = np.asarray(q_BC, dtype=float)
+    return np.array([[w, -x, -y, -z], [x, w, z, -y], [y, -z, w, x], [z, y, -x, w]])
+
+
+def rotation_vector_quaternion(theta: np.ndarray) -> np.ndarray:
+    """Quaternion (w, x, y, z) of the rotation by |θ| rad about θ/|θ|."""
+    theta = np.asarray(theta, dtype=float)
+    angle = math.sqrt(theta @ theta)
+    if angle < 1e-12:
+        return np.array([1.0, *(0.5 * theta)])  # first order, exact to 1e-25
+    return np.array([math.cos(angle / 2), *(math.sin(angle / 2) / angle * theta)])
+
+
+def _skew(p: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+
+
+def sensor_wrench_map(X_SJc: RigidTransform) -> np.ndarray:
+    """The 6×6 matrix A with [τ; f]_S = A · [τ; f]_Jc.
+
+    Input: a weld joint's reaction wrench, i.e. the wrench on its child body C
+    at the child joint frame Jc, about Jco, expressed in Jc (Drake's
+    ``get_reaction_forces_output_port``). Output: the opposite wrench, the one
+    C exerts on the sensor body, about the sensor origin So, expressed in S.
+    """
+    R = X_SJc.rotation().matrix()
+    A = np.zeros((6, 6))
+    A[:3, :3] = -R
+    A[:3, 3:] = -_skew(X_SJc.translation()) @ R  # moment about So of -f at Jco
+    A[3:, 3:] = -R
+    return A
+
+
+def remove_outboard_weight(
+    wrench_S: np.ndarray, mass: float, p_SScm: np.ndarray, R_WS: np.ndarray
+) -> np.ndarray:
+    """The wrench [τ; f]_S (about So, in S) that the world applies to the
+    outboard body, from the sensor reading ``wrench_S``.
+
+    At rest the outboard body (e.g. the foot plate below the ankle F/T
+    sensor, ``mass`` kg with its centre of mass at p_SScm) carries its weight,
+    so the sensor reads the contact wrench plus that weight; this removes the
+    weight, using the sensor frame's orientation R_WS.
+    """
+    f_gravity_S = R_WS.T @ np.array([0.0, 0.0, -mass * GRAVITY])
+    tau_gravity_S = np.cross(p_SScm, f_gravity_S)
+    return np.asarray(wrench_S, dtype=float) - np.concatenate([tau_gravity_S, f_gravity_S])
+
+
+def foot_cop(wrench_S: np.ndarray, sensor_height: float, min_normal_force: float = 1.0) -> np.ndarray:
+    """Centre of pressure p_FZ (m) in the sole frame F of the contact wrench
+    [τ; f]_S read by a sensor at S, ``sensor_height`` m straight above Fo with
+    S parallel to F.
+
+    p_x = (−τ_y − d f_x)/f_z, p_y = (τ_x − d f_y)/f_z, p_z = 0. With
+    f_z < ``min_normal_force`` (a foot in the air) the CoP is undefined and
+    Fo (zeros) is returned.
+    """
+    tau_x, tau_y, _, f_x, f_y, f_z = np.asarray(wrench_S, dtype=float)
+    if f_z < min_normal_force:
+        return np.zeros(3)
+    d = float(sensor_height)
+    return np.array([(-tau_y - d * f_x) / f_z, (tau_x - d * f_y) / f_z, 0.0])
+
+
+def wrench_about_sole(wrench_S: np.ndarray, sensor_height: float) -> np.ndarray:
+    """The same wrench about the sole origin Fo, ``sensor_height`` m straight
+    below So (S parallel to F): τ_F = τ_S + p_FS × f."""
+    w = np.asarray(wrench_S, dtype=float)
+    d = float(sensor_height)
+    f = w[3:]
+    return np.concatenate([w[:3] + np.array([-d * f[1], d * f[0], 0.0]), f])
+
+
+def combined_zmp(
+    wrenches_F: np.ndarray,
+    R_WF: np.ndarray,
+    p_WF: np.ndarray,
+    min_normal_force: float = MIN_NORMAL_FORCE_N,
+) -> tuple[np.ndarray, float]:
+    """The ZMP p_WZ (m) of several feet and the total normal force (N).
+
+    ``wrenches_F`` (n, 6): the contact wrench on each foot, about its sole
+    origin Fo, in F. ``R_WF`` (n, 3, 3), ``p_WF`` (n, 3): the sole poses. The
+    wrenches are summed about Wo, and p_WZ is the point of the plane
+    z = h where the summed moment has no horizontal part; h is the mean sole
+    height weighted by the feet's normal forces. With both soles in one
+    horizontal plane this is the normal-force-weighted mean of the feet's
+    CoPs. Below ``min_normal_force`` total (in the air) the ZMP is undefined
+    and the midpoint of the soles is returned with the (small) total force.
+    """
+    w = np.asarray(wrenches_F, dtype=float)
+    R = np.asarray(R_WF, dtype=float)
+    p = np.asarray(p_WF, dtype=float)
+    f_W = np.einsum("kij,kj->ki", R, w[:, 3:])
+    tau_W = np.einsum("kij,kj->ki", R, w[:, :3]) + np.cross(p, f_W)
+    f, tau = f_W.sum(axis=0), tau_W.sum(axis=0)
+    if f[2] < min_normal_force:
+        return p.mean(axis=0), float(f[2])
+    weight = np.maximum(f_W[:, 2], 0.0)
+    h = float(weight @ p[:, 2] / weight.sum())
+    return np.array([(h * f[0] - tau[1]) / f[2], (tau[0] + h * f[1]) / f[2], h]), float(f[2])
+
+
+@dataclasses.dataclass(frozen=True)
+class FootSensorGeometry:
+    """Where a foot F/T sensor sits, from the nominal model (not the plant).
+
+    sensor_height: height of So above the sole origin Fo (m); S is parallel
+    to F and straight above Fo. plate_mass: mass below the sensor (kg), at
+    p_SPcm (m, in S).
+    """
+
+    sensor_height: float
+    plate_mass: float
+    p_SPcm: tuple[float, float, float]
+
+    @classmethod
+    def from_spec(cls, side: str) -> "FootSensorGeometry":
+        if side not in spec.SIDES:
+            raise ValueError(f"side must be one of {spec.SIDES}, got {side!r}")
+        site = spec.FRAME_BY_NAME[f"{side}_foot_ft_site"]
+        weld = spec.JOINT_BY_NAME[f"{side}_sole_weld"]
+        plate = spec.LINK_BY_NAME[weld.child]
+        sole = spec.FRAME_BY_NAME[f"{side}_sole"]
+        if site.link != weld.parent or sole.link != weld.child or any(site.rpy_LF) or any(sole.rpy_LF):
+            raise ValueError(f"the {side} foot sensor is not laid out as S above the sole F")
+        # Every frame is parallel to its link (spec conventions).
+        p_SPo = np.subtract(weld.p_PJ, site.p_LF)
+        p_SF = p_SPo + np.asarray(sole.p_LF)
+        if abs(p_SF[0]) > 1e-12 or abs(p_SF[1]) > 1e-12 or p_SF[2] >= 0.0:
+            raise ValueError(f"the {side} sole frame is not straight below its F/T sensor: p_SF={p_SF}")
+        return cls(float(-p_SF[2]), float(plate.mass), tuple(p_SPo + np.asarray(plate.p_LS)))
+
+
+# ---------------------------------------------------------------------------
+# LeafSystems
+# ---------------------------------------------------------------------------
+
+
+class GaussianNoiseSource(LeafSystem):
+    """Output ``noise`` (n): sample ⌊t/h⌋ of a :class:`GaussianSequence`."""
+
+    def __init__(self, std, seed: int, stream: int, period_s: float):
+        super().__init__()
+        self._noise = GaussianSequence(std, seed, stream)
+        self._period = _check_period(period_s)
+        self.DeclareVectorOutputPort(
+            "noise", self._noise.size, self._calc, prerequisites_of_calc={self.time_ticket()}
+        )
+
+    def _calc(self, context, output):
+        output.SetFromVector(self._noise.sample(_tick(context.get_time(), self._period)))
+
+
+class ImuNoise(LeafSystem):
+    """IMU noise to be added to the noise-free readings.
+
+    Input ``orientation`` (4): quaternion (w, x, y, z) of R_WI.
+    Outputs ``orientation_noise`` (4): the increment that turns q_WI into
+    q_WI ⊗ q(δ), a rotation by δ ~ N(0, σ²·I) about the body axes of I, so the
+    noisy quaternion stays unit; ``angular_velocity_noise`` (3), rad/s, in I.
+    """
+
+    def __init__(self, orientation_rad: float, gyro_rad_s: float, seed: int, period_s: float):
+        super().__init__()
+        self._noise = GaussianSequence([orientation_rad] * 3 + [gyro_rad_s] * 3, seed, _STREAM_IMU)
+        self._period = _check_period(period_s)
+        self._q = self.DeclareVectorInputPort("orientation", 4)
+        self.DeclareVectorOutputPort(
+            "orientation_noise",
+            4,
+            self._calc_orientation,
+            prerequisites_of_calc={self.time_ticket(), self._q.ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "angular_velocity_noise", 3, self._calc_gyro, prerequisites_of_calc={self.time_ticket()}
+        )
+
+    def _sample(self, context) -> np.ndarray:
+        return self._noise.sample(_tick(context.get_time(), self._period))
+
+    def _calc_orientation(self, context, output):
+        q = self._q.Eval(context)
+        dq = rotation_vector_quaternion(self._sample(context)[:3])
+        output.SetFromVector(quaternion_right_matrix(dq) @ q - q)
+
+    def _calc_gyro(self, context, output):
+        output.SetFromVector(self._sample(context)[3:])
+
+
+class ForceTorqueSensors(LeafSystem):
+    """The four 6-axis F/T sensors (both wrists, both ankles).
+
+    Input ``reaction_forces``: the plant's joint reaction forces (abstract,
+    one SpatialForce per JointIndex). Outputs ``l_wrist_ft``, ``r_wrist_ft``,
+    ``l_foot_ft``, ``r_foot_ft`` (6 each): [τ; f] (N·m; N) that the outboard
+    side exerts on the sensor body, about So, in the sensor frame S; and
+    ``wrenches`` (24), the four stacked in that order.
+
+    Each sensor is read from the weld whose child is its outboard body
+    (``{s}_hand_weld``, ``{s}_sole_weld``), whose reaction force is the force
+    on that child at the joint frame; the map to S is fixed and precomputed.
+    The list of all reaction forces is converted to Python once per tick.
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        model,
+        force_n: float = 0.0,
+        torque_nm: float = 0.0,
+        seed: int = 0,
+        period_s: float | None = None,
+    ):
+        super().__init__()
+        if not plant.is_finalized():
+            raise ValueError("ForceTorqueSensors needs a finalized plant")
+        self._period = _check_period(period_s if period_s is not None else plant.time_step())
+        context = plant.CreateDefaultContext()  # welds: X_SJc is the same in every pose
+        self._joints = []
+        A = np.zeros((6 * len(FT_SENSORS), 6 * len(FT_SENSORS)))
+        for i, (name, weld_name, site_name) in enumerate(FT_SENSORS):
+            weld = plant.GetJointByName(weld_name, model)
+            site = plant.GetFrameByName(site_name, model)
+            if weld.type_name() != "weld" or weld.frame_on_parent().body().index() != site.body().index():
+                raise ValueError(f"{weld_name} must be a weld whose parent is the body of {site_name}")
+            X_SJc = plant.CalcRelativeTransform(context, site, weld.frame_on_child())
+            A[6 * i : 6 * i + 6, 6 * i : 6 * i + 6] = sensor_wrench_map(X_SJc)
+            self._joints.append(int(weld.index()))
+        self._A = A
+        std = np.tile([torque_nm] * 3 + [force_n] * 3, len(FT_SENSORS))
+        self._noise = GaussianSequence(std, seed, _STREAM_FORCE_TORQUE) if np.any(std > 0) else None
+
+        self._forces = self.DeclareAbstractInputPort(
+            "reaction_forces", AbstractValue.Make([SpatialForce()])
+        )
+        self._wrenches = self.DeclareCacheEntry(
+            description="stacked F/T wrenches",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make(np.zeros(A.shape[0])).Clone, calc=self._calc_wrenches
+            ),
+            prerequisites_of_calc={self._forces.ticket(), self.time_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "wrenches", A.shape[0], self._calc_all, prerequisites_of_calc={self._wrenches.ticket()}
+        )
+        for i, (name, _, _) in enumerate(FT_SENSORS):
+            self.DeclareVectorOutputPort(
+                name,
+                6,
+                lambda context, output, s=slice(6 * i, 6 * i + 6): output.SetFromVector(
+                    self._wrenches.Eval(context)[s]
+                ),
+                prerequisites_of_calc={self._wrenches.ticket()},
+            )
+
+    def _calc_wrenches(self, context, value):
+        forces = self._forces.Eval(context)
+        y = self._A @ np.concatenate([forces[j].get_coeffs() for j in self._joints])
+        if self._noise is not None:
+            y += self._noise.sample(_tick(context.get_time(), self._period))
+        value.set_value(y)
+
+    def _calc_all(self, context, output):
+        output.SetFromVector(self._wrenches.Eval(context))
+
+
+class ZmpSensor(LeafSystem):
+    """The measured ZMP from the two foot F/T sensors.
+
+    Inputs: ``l_foot_ft``, ``r_foot_ft`` (6 each, [τ; f] in S as from
+    :class:`ForceTorqueSensors`) and the sole poses F = ``{s}_sole`` that the
+    controllers believe, left then right, either as
+    ``footprints`` (6: x, y (m), yaw (rad) of each sole on level ground z = 0,
+    the estimator's format) or as ``X_WF`` (24: each pose R_WF row-major then
+    p_WF, :mod:`handwalk.systems.hand_pose_vector`), chosen by ``foot_input``.
+
+    Outputs: ``p_WZ`` (3, m, world), ``p_WZ_xy`` (2, its x and y),
+    ``normal_force`` (1, N: total ground normal force, world z) and
+    ``foot_normal_forces`` (2, N: each foot's, along its sole normal, for
+    touchdown detection). The weight of each foot plate below its sensor
+    (nominal model, :class:`FootSensorGeometry`) is removed first, using the
+    believed sole orientation. Outputs feed through from the inputs, so the
+    foot poses must come from a system whose output does not depend directly
+    on these outputs (a discrete estimator does not).
+    """
+
+    FOOT_INPUTS = ("footprints", "poses")
+
+    def __init__(self, foot_input: str = "footprints", min_normal_force: float = MIN_NORMAL_FORCE_N):
+        super().__init__()
+        if foot_input not in self.FOOT_INPUTS:
+            raise ValueError(f"foot_input must be one of {self.FOOT_INPUTS}, got {foot_input!r}")
+        if not min_normal_force > 0.0:
+            raise ValueError(f"min_normal_force must be > 0 N, got {min_normal_force!r}")
+        self._min_force = float(min_normal_force)
+        self._footprints = foot_input == "footprints"
+        geometry = [FootSensorGeometry.from_spec(s) for s in spec.SIDES]
+        self._height = np.array([g.sensor_height for g in geometry])
+        self._mass = np.array([g.plate_mass for g in geometry])
+        self._p_SPcm = np.array([g.p_SPcm for g in geometry])
+
+        self._ft = [self.DeclareVectorInputPort(f"{s}_foot_ft", 6) for s in spec.SIDES]
+        if self._footprints:
+            self._feet = self.DeclareVectorInputPort("footprints", 3 * len(spec.SIDES))
+        else:
+            self._feet = self.DeclareVectorInputPort("X_WF", 12 * len(spec.SIDES))
+        self._result = self.DeclareCacheEntry(
+            description="p_WZ, total and per-foot normal forces",
+            value_producer=ValueProducer(allocate=AbstractValue.Make(np.zeros(6)).Clone, calc=self._calc),
+            prerequisites_of_calc={p.ticket() for p in (*self._ft, self._feet)},
+        )
+        for name, size, part in (
+            ("p_WZ", 3, slice(0, 3)),
+            ("p_WZ_xy", 2, slice(0, 2)),
+            ("normal_force", 1, slice(3, 4)),
+            ("foot_normal_forces", 2, slice(4, 6)),
+        ):
+            self.DeclareVectorOutputPort(
+                name,
+                size,
+                lambda context, output, s=part: output.SetFromVector(self._result.Eval(context)[s]),
+                prerequisites_of_calc={self._result.ticket()},
+            )
+
+    def foot_poses(self, context) -> tuple[np.ndarray, np.ndarray]:
+        """R_WF (2, 3, 3) and p_WF (2, 3) of the soles, from the input."""
+        v = self._feet.Eval(context)
+        if self._footprints:
+            x, y, yaw = v.reshape(2, 3).T
+            c, s = np.cos(yaw), np.sin(yaw)
+            R = np.zeros((2, 3, 3))
+            R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+            return R, np.stack([x, y, np.zeros(2)], axis=1)
+        poses = v.reshape(2, 12)
+        return poses[:, :9].reshape(2, 3, 3), poses[:, 9:]
+
+    def _calc(self, context, value):
+        R_WF, p_WF = self.foot_poses(context)
+        wrenches = np.empty((2, 6))
+        for i, port in enumerate(self._ft):
+            # S is parallel to F, so R_WS = R_WF.
+            ground_S = remove_outboard_weight(port.Eval(context), self._mass[i], self._p_SPcm[i], R_WF[i])
+            wrenches[i] = wrench_about_sole(ground_S, self._height[i])
+        p_WZ, f_total = combined_zmp(wrenches, R_WF, p_WF, self._min_force)
+        value.set_value(np.concatenate([p_WZ, [f_total], wrenches[:, 5]]))
+
+
+def _check_period(period_s) -> float:
+    if not (isinstance(period_s, (int, float)) and math.isfinite(period_s) and period_s > 0.0):
+        raise ValueError(f"sampling period must be a finite number of seconds > 0, got {period_s!r}")
+    return float(period_s)
+
+
+# ---------------------------------------------------------------------------
+# Encoders and IMU: Drake C++ blocks in small Diagrams with named ports
+# ---------------------------------------------------------------------------
+
+
+def _selector(rows: np.ndarray, num_columns: int) -> np.ndarray:
+    S = np.zeros((len(rows), num_columns))
+    S[np.arange(len(rows)), rows] = 1.0
+    return S
+
+
+def _with_noise(builder: DiagramBuilder, clean: OutputPort, noise: OutputPort | None) -> OutputPort:
+    if noise is None:
+        return clean
+    adder = builder.AddSystem(Adder(2, clean.size()))
+    builder.Connect(clean, adder.get_input_port(0))
+    builder.Connect(noise, adder.get_input_port(1))
+    return adder.get_output_port()
+
+
+def make_encoders(robot: SimulatedRobot, noise: SensorNoise, seed: int) -> Diagram:
+    """Diagram: input ``plant_state`` [q; v]; outputs ``position`` and
+    ``velocity`` (30 each, actuator order; rad, rad/s; m, m/s for grippers)."""
+    plant, index = robot.plant, robot.index
+    nq, nx = plant.num_positions(), plant.num_multibody_states()
+    builder = DiagramBuilder()
+    q = builder.AddSystem(MatrixGain(_selector(index.q_joint, nx)))
+    v = builder.AddSystem(MatrixGain(_selector(nq + index.v_joint, nx)))
+    q.set_name("select_q")
+    v.set_name("select_v")
+    builder.ExportInput(q.get_input_port(), "plant_state")
+    builder.ConnectInput("plant_state", v.get_input_port())
+    noise_q = noise_v = None
+    n = len(index.q_joint)
+    if noise.encoder_rad > 0.0 or noise.encoder_rad_s > 0.0:
+        std = [noise.encoder_rad] * n + [noise.encoder_rad_s] * n
+        source = builder.AddSystem(GaussianNoiseSource(std, seed, _STREAM_ENCODERS, plant.time_step()))
+        source.set_name("encoder_noise")
+        split = builder.AddSystem(MatrixGain(np.eye(2 * n)[:n]))
+        split_v = builder.AddSystem(MatrixGain(np.eye(2 * n)[n:]))
+        builder.Connect(source.get_output_port(), split.get_input_port())
+        builder.Connect(source.get_output_port(), split_v.get_input_port())
+        noise_q, noise_v = split.get_output_port(), split_v.get_output_port()
+    builder.ExportOutput(_with_noise(builder, q.get_output_port(), noise_q), "position")
+    builder.ExportOutput(_with_noise(builder, v.get_output_port(), noise_v), "velocity")
+    return builder.Build()
+
+
+def make_imu(robot: SimulatedRobot, noise: SensorNoise, seed: int) -> Diagram:
+    """Diagram: inputs ``plant_state``, ``body_poses``,
+    ``body_spatial_velocities`` (the plant's ports); outputs ``orientation``
+    (4: quaternion w, x, y, z of R_WI) and ``angular_velocity`` (3: w_WI_I,
+    rad/s)."""
+    plant, model = robot.plant, robot.model
+    frame = plant.GetFrameByName("imu", model)
+    X_BI = frame.GetFixedPoseInBodyFrame()
+    # q_WI = q_WB ⊗ q_BI: linear in the floating base's quaternion q_WB.
+    body = frame.body()
+    if not body.is_floating_base_body():
+        raise ValueError(f"the IMU's body {body.name()} must be the floating base")
+    q_start = body.floating_positions_start()
+    M = quaternion_right_matrix(X_BI.rotation().ToQuaternion().wxyz())
+    gain = np.zeros((4, plant.num_multibody_states()))
+    gain[:, q_start : q_start + 4] = M
+
+    builder = DiagramBuilder()
+    orientation = builder.AddSystem(MatrixGain(gain))
+    orientation.set_name("orientation")
+    gyro = builder.AddSystem(Gyroscope(body, X_BI))
+    gyro.set_name("gyroscope")
+    builder.ExportInput(orientation.get_input_port(), "plant_state")
+    builder.ExportInput(gyro.get_body_poses_input_port(), "body_poses")
+    builder.ExportInput(gyro.get_body_velocities_input_port(), "body_spatial_velocities")
+    noise_q = noise_w = None
+    if noise.imu_orientation_rad > 0.0 or noise.gyro_rad_s > 0.0:
+        imu_noise = builder.AddSystem(
+            ImuNoise(noise.imu_orientation_rad, noise.gyro_rad_s, seed, plant.time_step())
+        )
+        imu_noise.set_name("imu_noise")
+        builder.Connect(orientation.get_output_port(), imu_noise.get_input_port())
+        noise_q = imu_noise.GetOutputPort("orientation_noise")
+        noise_w = imu_noise.GetOutputPort("angular_velocity_noise")
+    builder.ExportOutput(_with_noise(builder, orientation.get_output_port(), noise_q), "orientation")
+    builder.ExportOutput(_with_noise(builder, gyro.get_measurement_output_port(), noise_w), "angular_velocity")
+    return builder.Build()
+
+
+# ---------------------------------------------------------------------------
+# One call for the scenario builder
+# ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensors:
+    """Handles to the sensor systems and their ports (see the module
+    docstring for frames, units and timing).
+
+    period: sampling period (s), the plant's time step.
+    joint_positions, joint_velocities: (30,) actuator order.
+    imu_orientation: (4,) quaternion w, x, y, z of R_WI.
+    imu_angular_velocity: (3,) w_WI_I, rad/s.
+    wrist_ft, foot_ft: {"l", "r"} -> (6,) [τ; f] in the sensor frame.
+    zmp_foot_input: the ZMP sensor's sole-pose input (``footprints`` (6) or
+    ``X_WF`` (24)), for the controllers' estimate; it must be connected.
+    p_WZ (3,), measured_zmp (2,: x, y of p_WZ), normal_force (1,),
+    foot_normal_forces (2,: left, right).
+    """
+
+    period: float
+    encoders: Diagram
+    imu: Diagram
+    force_torque: ForceTorqueSensors
+    zmp: ZmpSensor
+    joint_positions: OutputPort
+    joint_velocities: OutputPort
+    imu_orientation: OutputPort
+    imu_angular_velocity: OutputPort
+    wrist_ft: dict
+    foot_ft: dict
+    zmp_foot_input: InputPort
+    p_WZ: OutputPort
+    measured_zmp: OutputPort
+    normal_force: OutputPort
+    foot_normal_forces: OutputPort
+
+    @property
+    def zmp_footprints_input(self) -> InputPort:
+        """The same port as :attr:`zmp_foot_input`, when it takes footprints."""
+        if self.zmp_foot_input.get_name() != "footprints":
+            raise ValueError("this ZMP sensor takes X_WF poses, not footprints: use zmp_foot_input")
+        return self.zmp_foot_input
+
+
+def add_sensors(
+    builder: DiagramBuilder,
+    robot: SimulatedRobot,
+    noise: SensorNoise | None = None,
+    seed: int = 0,
+    zmp_foot_input: str = "footprints",
+) -> Sensors:
+    """Adds encoders, IMU, F/T and ZMP sensors for ``robot`` to ``builder``
+    and connects them to its plant. ``noise`` (default: none) is seeded by
+    ``seed``; ``zmp_foot_input`` is ``"footprints"`` or ``"poses"``
+    (:class:`ZmpSensor`). Nothing needs seeding or initialising afterwards.
+    """
+    plant = robot.plant
+    noise = noise if noise is not None else SensorNoise()
+    if not isinstance(noise, SensorNoise):
+        raise TypeError(f"noise must be a SensorNoise, got {type(noise).__name__}")
+    noise.validate()
+    seed = _check_seed(seed)
+    if not plant.is_finalized() or not plant.time_step() > 0.0:
+        raise ValueError("add_sensors needs a finalized, discrete MultibodyPlant")
+    if not plant.has_sampled_output_ports():
+        raise ValueError(
+            "add_sensors needs use_sampled_output_ports=True: otherwise the reaction forces "
+            "feed through from the plant's inputs and are not samples"
+        )
+    prefix = plant.GetModelInstanceName(robot.model)
+
+    encoders = builder.AddSystem(make_encoders(robot, noise, seed))
+    encoders.set_name(f"{prefix}_encoders")
+    builder.Connect(plant.get_state_output_port(), encoders.GetInputPort("plant_state"))
+
+    imu = builder.AddSystem(make_imu(robot, noise, seed))
+    imu.set_name(f"{prefix}_imu")
+    builder.Connect(plant.get_state_output_port(), imu.GetInputPort("plant_state"))
+    builder.Connect(plant.get_body_poses_output_port(), imu.GetInputPort("body_poses"))
+    builder.Connect(
+        plant.get_body_spatial_velocities_output_port(), imu.GetInputPort("body_spatial_velocities")
+    )
+
+    ft = builder.AddSystem(
+        ForceTorqueSensors(plant, robot.model, noise.force_n, noise.torque_nm, seed, plant.time_step())
+    )
+    ft.set_name(f"{prefix}_force_torque")
+    builder.Connect(plant.get_reaction_forces_output_port(), ft.GetInputPort("reaction_forces"))
+
+    zmp = builder.AddSystem(ZmpSensor(zmp_foot_input))
+    zmp.set_name(f"{prefix}_zmp")
+    for s in spec.SIDES:
+        builder.Connect(ft.GetOutputPort(f"{s}_foot_ft"), zmp.GetInputPort(f"{s}_foot_ft"))
+
+    return Sensors(
+        period=plant.time_step(),
+        encoders=encoders,
+        imu=imu,
+        force_torque=ft,
+        zmp=zmp,
+        joint_positions=encoders.GetOutputPort("position"),
+        joint_velocities=encoders.GetOutputPort("velocity"),
+        imu_orientation=imu.GetOutputPort("orientation"),
+        imu_angular_velocity=imu.GetOutputPort("angular_velocity"),
+        wrist_ft={s: ft.GetOutputPort(f"{s}_wrist_ft") for s in spec.SIDES},
+        foot_ft={s: ft.GetOutputPort(f"{s}_foot_ft") for s in spec.SIDES},
+        zmp_foot_input=zmp.get_input_port(len(spec.SIDES)),
+        p_WZ=zmp.GetOutputPort("p_WZ"),
+        measured_zmp=zmp.GetOutputPort("p_WZ_xy"),
+        normal_force=zmp.GetOutputPort("normal_force"),
+        foot_normal_forces=zmp.GetOutputPort("foot_normal_forces"),
+    )

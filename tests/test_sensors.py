@@ -1,0 +1,258 @@
+"""Sensors: wrist F/T under a known wrench, ZMP of a standing robot, noise.
+
+The robot stands under its implicit PD servos (desired state: the nominal
+posture, held constant), on the discrete SAP plant of the scenarios.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from handwalk.model import robot as robot_model
+from handwalk.model.plant import add_simulated_robot
+from handwalk.systems.sensors import (
+    GaussianSequence,
+    SensorNoise,
+    ZmpSensor,
+    add_sensors,
+    combined_zmp,
+    foot_cop,
+    wrench_about_sole,
+)
+
+NOISE = SensorNoise(
+    encoder_rad=1e-3,
+    encoder_rad_s=2e-2,
+    imu_orientation_rad=3e-3,
+    gyro_rad_s=5e-3,
+    force_n=0.5,
+    torque_nm=0.05,
+)
+
+
+def _standing(noise: SensorNoise | None = None, seed: int = 0):
+    """A standing robot with its sensors; returns (diagram, context, robot,
+    sensors), the plant at the nominal posture and the ZMP sensor's footprint
+    input fixed to the soles' initial (nominal) footprints."""
+    builder = DiagramBuilder()
+    robot = add_simulated_robot(builder)
+    q_d = robot_model.nominal_joint_angles()
+    pd = builder.AddSystem(ConstantVectorSource(np.concatenate([q_d, np.zeros_like(q_d)])))
+    builder.Connect(pd.get_output_port(), robot.plant.get_desired_state_input_port(robot.model))
+    sensors = add_sensors(builder, robot, noise, seed)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant = robot.plant
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.SetPositions(plant_context, robot.index.positions(robot_model.nominal_torso_pose(), q_d))
+    footprints = []
+    for s in "lr":
+        X_WF = plant.CalcRelativeTransform(plant_context, plant.world_frame(), plant.GetFrameByName(f"{s}_sole"))
+        footprints += [*X_WF.translation()[:2], RollPitchYaw(X_WF.rotation()).yaw_angle()]
+    sensors.zmp_foot_input.FixValue(sensors.zmp.GetMyMutableContextFromRoot(context), footprints)
+    return diagram, context, robot, sensors
+
+
+def _read(port, root_context) -> np.ndarray:
+    return port.Eval(port.get_system().GetMyContextFromRoot(root_context)).copy()
+
+
+def _readings(sensors, root_context) -> np.ndarray:
+    ports = [
+        sensors.joint_positions,
+        sensors.joint_velocities,
+        sensors.imu_orientation,
+        sensors.imu_angular_velocity,
+        *sensors.wrist_ft.values(),
+        *sensors.foot_ft.values(),
+    ]
+    return np.concatenate([_read(p, root_context) for p in ports])
+
+
+# ---------------------------------------------------------------------------
+# Pure functions
+# ---------------------------------------------------------------------------
+
+
+def test_foot_cop_recovers_the_point_of_a_contact_force():
+    """A force f at p_FQ on the sole (z = 0) produces, about a sensor d above
+    Fo, the wrench [p_SQ × f; f]; foot_cop returns p_FQ."""
+    rng = np.random.default_rng(1)
+    d = 0.03
+    for _ in range(100):
+        p_FQ = np.array([*rng.uniform(-0.1, 0.1, 2), 0.0])
+        f = np.array([*rng.uniform(-50, 50, 2), rng.uniform(20, 500)])
+        wrench_S = np.concatenate([np.cross(p_FQ - [0, 0, d], f), f])
+        np.testing.assert_allclose(foot_cop(wrench_S, d), p_FQ, atol=1e-12)
+    assert np.all(foot_cop(np.zeros(6), d) == 0.0)  # a foot in the air: Fo, no NaN
+
+
+def test_combined_zmp_is_the_force_weighted_mean_of_coplanar_foot_cops():
+    """With both soles in one horizontal plane (any yaw), the ZMP of the summed
+    wrench is the normal-force-weighted mean of the feet's CoPs in world."""
+    rng = np.random.default_rng(2)
+    d = 0.03
+    for _ in range(100):
+        R, p, w, cops = [], [], [], []
+        for _side in range(2):
+            R_WF = RollPitchYaw(0, 0, rng.uniform(-1, 1)).ToRotationMatrix().matrix()
+            p_WF = np.array([*rng.uniform(-1, 1, 2), 0.02])
+            f = np.array([*rng.uniform(-30, 30, 2), rng.uniform(20, 400)])
+            wrench_S = np.concatenate([rng.uniform(-5, 5, 2), [rng.uniform(-1, 1)], f])
+            R.append(R_WF), p.append(p_WF), w.append(wrench_about_sole(wrench_S, d))
+            cops.append((R_WF @ foot_cop(wrench_S, d) + p_WF, f[2]))
+        p_WZ, f_total = combined_zmp(np.array(w), np.array(R), np.array(p))
+        expected = sum(c * fz for c, fz in cops) / sum(fz for _, fz in cops)
+        np.testing.assert_allclose(p_WZ, expected, atol=1e-12)
+        assert f_total == pytest.approx(sum(fz for _, fz in cops))
+
+
+def test_zmp_sensor_reads_footprints_and_poses_alike():
+    """The ZMP sensor gives the same outputs from footprints (x, y, yaw) as
+    from the equivalent X_WF poses at z = 0."""
+    wrenches = [np.array([0.5, -1.0, 0.1, 2.0, -3.0, 250.0]), np.array([-0.2, 2.0, 0.0, 1.0, 4.0, 300.0])]
+    footprints = np.array([0.1, 0.09, 0.2, 0.05, -0.1, -0.3])
+    poses = np.concatenate(
+        [
+            np.concatenate([RollPitchYaw(0, 0, footprints[3 * i + 2]).ToRotationMatrix().matrix().ravel(),
+                            [*footprints[3 * i : 3 * i + 2], 0.0]])
+            for i in range(2)
+        ]
+    )
+    out = []
+    for mode, feet in (("footprints", footprints), ("poses", poses)):
+        zmp = ZmpSensor(mode)
+        context = zmp.CreateDefaultContext()
+        for s, w in zip("lr", wrenches):
+            zmp.GetInputPort(f"{s}_foot_ft").FixValue(context, w)
+        zmp.get_input_port(2).FixValue(context, feet)
+        out.append(np.concatenate([zmp.GetOutputPort(n).Eval(context) for n in
+                                   ("p_WZ", "p_WZ_xy", "normal_force", "foot_normal_forces")]))
+    np.testing.assert_allclose(out[0], out[1], atol=1e-12)
+    assert np.all(np.isfinite(out[0]))
+
+
+def test_bad_noise_is_rejected_with_the_field_named():
+    """A negative or non-finite standard deviation raises ValueError naming it."""
+    with pytest.raises(ValueError, match="gyro_rad_s"):
+        SensorNoise(gyro_rad_s=-1.0)
+    with pytest.raises(ValueError, match="force_n"):
+        SensorNoise(force_n=math.nan)
+    with pytest.raises(ValueError, match="seed"):
+        GaussianSequence([1.0], seed=-1, stream=0)
+
+
+# ---------------------------------------------------------------------------
+# Sensors on the simulated robot
+# ---------------------------------------------------------------------------
+
+
+def test_wrist_sensor_reads_a_known_hand_wrench_within_one_percent():
+    """Robot standing under implicit PD. After taring (the reading without the
+    external wrench), a wrench applied at the right hand's TCP with
+    ExternallyAppliedSpatialForce reads, in the wrist sensor frame S, as that
+    wrench shifted to So: f_S = R_SW f_W, τ_S = R_SW (τ_W + p_SQ_W × f_W),
+    each within 1 % of its magnitude."""
+    diagram, context, robot, sensors = _standing()
+    plant = robot.plant
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    simulator = Simulator(diagram, context)
+    push = plant.get_applied_spatial_force_input_port()
+    push.FixValue(plant_context, [])
+    simulator.AdvanceTo(0.5)
+    tare = _read(sensors.wrist_ft["r"], context)
+
+    hand = plant.GetBodyByName("r_hand")
+    tcp = plant.GetFrameByName("r_hand_tcp")
+    f_W, tau_W = np.array([12.0, -6.0, 15.0]), np.array([0.4, 0.3, -0.5])
+    force = ExternallyAppliedSpatialForce()
+    force.body_index = hand.index()
+    force.p_BoBq_B = tcp.GetFixedPoseInBodyFrame().translation()
+    force.F_Bq_W = SpatialForce(tau_W, f_W)
+    push.FixValue(plant_context, [force])
+    simulator.AdvanceTo(1.0)
+    reading = _read(sensors.wrist_ft["r"], context) - tare
+
+    X_WS = plant.CalcRelativeTransform(plant_context, plant.world_frame(), plant.GetFrameByName("r_wrist_ft_site"))
+    p_WQ = plant.CalcPointsPositions(plant_context, tcp, np.zeros(3), plant.world_frame()).ravel()
+    R_SW = X_WS.rotation().inverse().matrix()
+    expected_f = R_SW @ f_W
+    expected_tau = R_SW @ (tau_W + np.cross(p_WQ - X_WS.translation(), f_W))
+    assert np.linalg.norm(reading[3:] - expected_f) <= 0.01 * np.linalg.norm(f_W)
+    assert np.linalg.norm(reading[:3] - expected_tau) <= 0.01 * np.linalg.norm(expected_tau)
+
+
+def test_standing_zmp_is_the_com_ground_projection():
+    """Standing still (CoM speed under 1 mm/s), the ZMP measured from the two
+    foot F/T sensors (with the nominal footprints) is within 2 mm of the
+    ground projection of the plant's CoM, and the total foot normal force is
+    m g within 0.5 %, shared equally by the symmetric feet."""
+    diagram, context, robot, sensors = _standing()
+    plant = robot.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    Simulator(diagram, context).AdvanceTo(1.5)
+    assert np.linalg.norm(plant.CalcCenterOfMassTranslationalVelocityInWorld(plant_context)) < 1e-3
+    p_WZ = _read(sensors.p_WZ, context)
+    p_WCcm = plant.CalcCenterOfMassPositionInWorld(plant_context)
+    assert np.linalg.norm(p_WZ[:2] - p_WCcm[:2]) < 2e-3
+    np.testing.assert_array_equal(_read(sensors.measured_zmp, context), p_WZ[:2])
+    mg = plant.CalcTotalMass(plant_context) * 9.81
+    assert _read(sensors.normal_force, context)[0] == pytest.approx(mg, rel=5e-3)
+    f_feet = _read(sensors.foot_normal_forces, context)
+    assert f_feet == pytest.approx([mg / 2, mg / 2], rel=5e-3)
+    # The raw ankle sensor reads +z: the weight above it.
+    assert _read(sensors.foot_ft["l"], context)[5] > 0.4 * mg
+
+
+def test_noise_is_seeded_reproducible_and_has_the_configured_std():
+    """Readings are a pure function of (seed, tick): two Diagrams built with
+    the same seed read identically, in a short simulation too; another seed
+    differs; and over 1000 ticks the reading minus the noise-free reading has
+    the configured standard deviation per channel group (within 6 %)."""
+    built = {name: _standing(noise, seed) for name, noise, seed in
+             (("a", NOISE, 7), ("b", NOISE, 7), ("c", NOISE, 8), ("clean", None, 7))}
+    ticks = 1000
+    samples = {name: [] for name in built}
+    for name, (_, context, _, sensors) in built.items():
+        for k in range(ticks):
+            context.SetTime(k * sensors.period)
+            samples[name].append(_readings(sensors, context))
+    a, b, c, clean = (np.array(samples[n]) for n in ("a", "b", "c", "clean"))
+    np.testing.assert_array_equal(a, b)
+    assert np.all(a[:, :60] != c[:, :60])
+
+    e = a - clean
+    groups = {
+        "encoder_rad": e[:, 0:30],
+        "encoder_rad_s": e[:, 30:60],
+        "gyro_rad_s": e[:, 64:67],
+        "torque_nm": np.concatenate([e[:, 67 + 6 * i : 70 + 6 * i] for i in range(4)], axis=1),
+        "force_n": np.concatenate([e[:, 70 + 6 * i : 73 + 6 * i] for i in range(4)], axis=1),
+    }
+    for field, values in groups.items():
+        assert values.mean() == pytest.approx(0.0, abs=0.1 * getattr(NOISE, field))
+        assert values.std() == pytest.approx(getattr(NOISE, field), rel=0.06), field
+    # Orientation: q_noisy = q ⊗ q(δ), so δ ≈ 2·vec(q⁻¹ ⊗ q_noisy), and q stays unit.
+    q, q_noisy = clean[:, 60:64], a[:, 60:64]
+    np.testing.assert_allclose(np.linalg.norm(q_noisy, axis=1), 1.0, atol=1e-12)
+    w, v = q[:, :1], -q[:, 1:]
+    delta = 2 * (w * q_noisy[:, 1:] + q_noisy[:, :1] * v + np.cross(v, q_noisy[:, 1:]))
+    assert delta.std() == pytest.approx(NOISE.imu_orientation_rad, rel=0.06)
+
+    # The same seed in a short simulation: identical readings at the end.
+    finals = []
+    for name in ("a", "b"):
+        diagram, context, _, sensors = built[name]
+        context.SetTime(0.0)
+        Simulator(diagram, context).AdvanceTo(0.05)
+        finals.append(_readings(sensors, context))
+    np.testing.assert_array_equal(finals[0], finals[1])
