@@ -107,7 +107,7 @@ def test_static_zmp_is_com():
     R = np.broadcast_to(X.rotation().matrix(), (N, 3, 3))
     pT = np.broadcast_to(X.translation(), (N, 3))
     q = np.broadcast_to(robot.nominal_joint_angles(), (N, robot.NUM_JOINTS))
-    res = whole_body_zmp(R, pT, q, DT, tree)
+    res = whole_body_zmp(R, pT, q, DT)
     np.testing.assert_allclose(res.p_zmp, res.com[:, :2], atol=1e-12)
     np.testing.assert_allclose(res.eq5_coefficient, res.com[:, 2] / GRAVITY, rtol=1e-12)
 

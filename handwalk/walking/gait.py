@@ -28,6 +28,12 @@ from handwalk.model import robot, spec
 
 SIDES = spec.SIDES  # ("l", "r")
 
+#: Default torso height while walking (m). Lower than the standing posture's
+#: robot.NOMINAL_TORSO_HEIGHT (0.72 m), where the 0.3 m thigh and shin reach
+#: only 0.24 m ahead or behind the hip: a 0.2 m step puts the rear foot
+#: that far behind the torso at lift-off.
+WALKING_TORSO_HEIGHT = 0.68
+
 
 class Phase(enum.IntEnum):
     """Support phase. LEFT means the left foot supports (the right swings)."""
@@ -66,7 +72,7 @@ class GaitParams:
     period: float = 0.8
     double_support_ratio: float = 0.2
     clearance: float = 0.04
-    torso_height: float = robot.NOMINAL_TORSO_HEIGHT
+    torso_height: float = WALKING_TORSO_HEIGHT
     zmp_offset_F: tuple[float, float] = (spec.FOOT_FORWARD, 0.0)
     final_stand: float = 0.8
 
@@ -116,6 +122,7 @@ class Footprint:
     def __post_init__(self):
         _check_side(self.side)
         for name in ("x", "y", "z", "yaw", "t_lift", "t_touchdown"):
+            object.__setattr__(self, name, float(getattr(self, name)))
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"footprint {name} must be finite, got {getattr(self, name)}")
         if self.t_touchdown < self.t_lift:
@@ -340,11 +347,11 @@ def foot_trajectory(plan: StepPlan, side: str, t) -> tuple[np.ndarray, np.ndarra
     seq = _foot_sequence(plan, side)
     clearance = plan.params.clearance
     f0 = seq[0]
-    x = np.full(t.shape, f0.x)
-    y = np.full(t.shape, f0.y)
-    z = np.full(t.shape, f0.z)
-    yaw = np.full(t.shape, f0.yaw)
-    ground = np.full(t.shape, f0.z)
+    x = np.full(t.shape, f0.x, dtype=float)
+    y = np.full(t.shape, f0.y, dtype=float)
+    z = np.full(t.shape, f0.z, dtype=float)
+    yaw = np.full(t.shape, f0.yaw, dtype=float)
+    ground = np.full(t.shape, f0.z, dtype=float)
     bumps = np.zeros(t.shape)
     for prev, f in zip(seq[:-1], seq[1:]):
         after = t >= f.t_lift

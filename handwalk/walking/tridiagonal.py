@@ -95,7 +95,9 @@ def eq5_matrix(a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.nda
     return -k, 1.0 + 2.0 * k, -k.copy()
 
 
-def solve_zmp_correction(a, zmp_error, dt: float, hold_initial_velocity: bool = False) -> np.ndarray:
+def solve_zmp_correction(
+    a, zmp_error, dt: float, hold_initial_velocity: bool = False, rest_at_end: bool = False
+) -> np.ndarray:
     """The torso shift x^e that removes a ZMP error, by Eq. 5 and Eq. 6.
 
     a: ``(m+1,)`` Eq. 5 coefficient Σ m z / Σ m (z̈ + g) at every sample (s²).
@@ -105,6 +107,12 @@ def solve_zmp_correction(a, zmp_error, dt: float, hold_initial_velocity: bool = 
     hold_initial_velocity: also keep x^e_1 = 0, so that the first sample's
         position and velocity are unchanged (least squares, see the module
         docstring).
+    rest_at_end: replace x^e_m = 0 by x^e_m = x^e_{m−1} (zero velocity
+        change at the end, position free). A horizon that ends standing
+        still needs this: the torso's final rest position depends on the
+        posture (the hands), which the initial trajectory only guesses, and
+        pinning it would bend the last fraction of a second into a boundary
+        layer.
 
     Returns x^e with the shape of ``zmp_error`` (m), zero at both ends.
     """
@@ -114,6 +122,10 @@ def solve_zmp_correction(a, zmp_error, dt: float, hold_initial_velocity: bool = 
     if e.shape[0] != n + 2 or e.ndim > 2:
         raise ValueError(f"zmp_error must have {n + 2} samples like a, got shape {e.shape}")
     rhs = e[1:-1]
+    if rest_at_end:
+        # Row m−1 with x_m = x_{m−1}: −k x_{m−2} + (1 + k) x_{m−1}.
+        d = d.copy()
+        d[-1] = 1.0 - lo[-1]
     if not hold_initial_velocity:
         x = solve_tridiagonal(lo, d, up, rhs)
     else:
@@ -136,4 +148,6 @@ def solve_zmp_correction(a, zmp_error, dt: float, hold_initial_velocity: bool = 
             x = x[:, 0]
     out = np.zeros_like(e)
     out[1:-1] = x
+    if rest_at_end:
+        out[-1] = out[-2]
     return out

@@ -204,6 +204,20 @@ class WholeBody:
             Rb[:, k] = c * Ra[:, k] - s * Ra[:, i]
         return R, p
 
+    def body_of_link(self, link: str) -> tuple[int, np.ndarray, np.ndarray]:
+        """The body carrying ``link`` and the link frame's pose in the body
+        frame: ``(index, R_BL (3, 3), p_BL (3,))``."""
+        i = self.tree.names.index(link)
+        return int(self._link_body[i]), self._R_BL[i].copy(), self._p_BL[i].copy()
+
+    def body_of_joint(self, joint_col: int) -> tuple[int, int]:
+        """The body moved by the actuated joint in column ``joint_col``
+        (actuator order) and its axis index (0/1/2 for x/y/z, 3 prismatic)."""
+        for b, body in enumerate(self.bodies):
+            if body.joint_col == joint_col:
+                return b, body.axis
+        raise ValueError(f"no body is moved by joint column {joint_col}")
+
     def bodies_from_links(self, R_WL: np.ndarray, p_WL: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Body-frame poses, time last, from link poses ``(N, L, 3, 3)``,
         ``(N, L, 3)`` in :class:`Tree` order."""
@@ -237,26 +251,30 @@ class WholeBody:
         )
         H = np.tensordot(m, cross, axes=(0, 0))  # (3, N−1), times dt
 
-        # Angular velocity at half steps, world frame: the rotation vector of
-        # R_{k+1} R_kᵀ. Its sin θ·axis is ½ Σ_j r_j(k) × r_j(k+1) over the
-        # columns r_j; θ/sin θ ≈ 1 + sin²θ/6 (per-sample rotations are small).
-        v = np.zeros((self.num_bodies, 3, N - 1))
-        for j in range(3):
-            u, w = R[:, :, j, :-1], R[:, :, j, 1:]
-            v[:, 0] += u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
-            v[:, 1] += u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
-            v[:, 2] += u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
-        v *= 0.5
-        s2 = v[:, 0] ** 2 + v[:, 1] ** 2 + v[:, 2] ** 2
-        v *= (1.0 + s2 / 6.0 + 3.0 * s2 * s2 / 40.0)[:, None]  # θ·axis; divide by dt below
+        # Rotational part. Over a half step the body turns by R_kᵀ R_{k+1} =
+        # exp([ω_B Δt]), whose axis is the same in both end frames, so
+        # ½ (I_W(k) + I_W(k+1)) ω_W = ½ (R_k + R_{k+1}) I ω_B. The vee of the
+        # antisymmetric part of R_kᵀ R_{k+1} is sin θ · axis, with entries
+        # r_a(k) · r_b(k+1) of the columns r; θ/sin θ ≈ 1 + sin²θ/6 + 3 sin⁴θ/40
+        # (rotations between samples are small).
+        R0, R1 = R[..., :-1], R[..., 1:]
 
-        # World inertia I_W = R I Rᵀ at every sample (6 entries), averaged
-        # over each half step, times ω.
+        def dot(a, b):  # column a of R_k · column b of R_{k+1}, (B, N−1)
+            return R0[:, 0, a] * R1[:, 0, b] + R0[:, 1, a] * R1[:, 1, b] + R0[:, 2, a] * R1[:, 2, b]
+
+        wx = 0.5 * (dot(2, 1) - dot(1, 2))
+        wy = 0.5 * (dot(0, 2) - dot(2, 0))
+        wz = 0.5 * (dot(1, 0) - dot(0, 1))
+        s2 = wx * wx + wy * wy + wz * wz
+        ratio = 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0))
+        wx *= ratio
+        wy *= ratio
+        wz *= ratio
         I = self._I
-        RI = np.einsum("bijn,bjk->bikn", R, I)  # R I, (B, 3, 3, N)
-        IW = np.einsum("bikn,bjkn->bijn", RI, R)  # R I Rᵀ
-        IWh = 0.5 * (IW[..., :-1] + IW[..., 1:])
-        H = H + np.einsum("bijn,bjn->in", IWh, v)
+        h = [I[:, a, 0, None] * wx + I[:, a, 1, None] * wy + I[:, a, 2, None] * wz for a in range(3)]
+        Rs = R0 + R1
+        for i in range(3):
+            H[i] += 0.5 * (Rs[:, i, 0] * h[0] + Rs[:, i, 1] * h[1] + Rs[:, i, 2] * h[2]).sum(axis=0)
         H /= dt
 
         P = M * np.diff(com, axis=1) / dt

@@ -1,0 +1,697 @@
+"""The fast generation method of a walking pattern that follows a desired ZMP
+(paper Sec. 3; Kagami et al., Humanoids 2000), with the feet and the hands
+fixed in world (Fig. 3(b)).
+
+1. Initial trajectory. The feet follow the footprints (:mod:`gait`), the
+   torso height and yaw follow the feet, the hands follow their desired world
+   trajectory, and the torso's horizontal motion comes from a LIPM: Drake's
+   ZmpPlanner (Tedrake et al. 2015) with a small control weight. Legs are
+   solved by the closed-form IK, arms by the Eq. 7 IK, so the hands stay put
+   whatever the torso does.
+2. Iteration. The multibody ZMP (Eq. 1, :mod:`zmp`) of the whole-body
+   trajectory is compared with the desired ZMP; Eq. 5, discretized by Eq. 6,
+   is solved for the torso shift x^e in O(N) (:mod:`tridiagonal`), for x and
+   y; the torso moves by x^e, and the IK is solved again. The loop stops when
+   the largest ZMP error is under the tolerance, when it stops falling, or
+   at the iteration limit. The error of every iteration is recorded.
+
+Online use (:func:`generate`). Each new step plan starts a regeneration from
+the current reference, at the last reference sample at or before "now". The
+initial torso trajectory is the current one plus the change of the LIPM plan:
+
+    x_init(t) = c_new(t) + Rz(ψ_new(t) − ψ_old(t)) (x_old(t) − c_old(t)),
+
+where c_old is the LIPM plan the current reference came from and c_new a
+LIPM plan for the new step plan, started from c_old's state now. Near "now"
+both plans agree (the step plans differ only two steps ahead, e^{−ωΔt} ≈
+0.3 % later), so the initial trajectory already carries the corrections of
+the previous generation and its ZMP error is small where it matters. The
+corrections keep x^e = 0 at the first two samples (position and velocity of
+the torso are unchanged, see :func:`tridiagonal.solve_zmp_correction`) and at
+the last one (the plan ends at rest).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from typing import Protocol
+
+import numpy as np
+from pydrake.planning import ZmpPlanner
+from pydrake.trajectories import PiecewisePolynomial
+
+from handwalk.kinematics.arm_ik import TASK_LENGTH, ArmIkParams, solve_arm_ik_batch
+from handwalk.kinematics.chain import rpy_matrix
+from handwalk.kinematics.leg_ik import solve_leg_ik
+from handwalk.model import robot, spec
+from handwalk.walking import gait
+from handwalk.walking.gait import SIDES, GaitParams, StepPlan, Footprint
+from handwalk.walking.reference import WalkingReference
+from handwalk.walking.tridiagonal import solve_zmp_correction
+from handwalk.walking.zmp import GRAVITY, whole_body
+
+DT = 0.005  # s, the reference sample period
+
+
+class GenerationError(RuntimeError):
+    """The pattern cannot be generated (a foot or hand out of reach)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class FastMethodParams:
+    """Parameters of the fast generation method.
+
+    dt: sample period (s).
+    max_iterations: limit of Eq. 5 corrections per generation.
+    tolerance: stop when the largest ZMP error is below this (m).
+    lipm_R: control weight of the ZmpPlanner LIPM initial guess (its
+        default 0.1 tracks the ZMP poorly, DESIGN.md).
+    lipm_height: CoM height of the LIPM (m); None for the nominal posture's.
+    arm_ik: parameters of the Eq. 7 arm IK.
+    """
+
+    dt: float = DT
+    max_iterations: int = 5
+    tolerance: float = 1e-3
+    lipm_R: float = 1e-4
+    lipm_height: float | None = None
+    arm_ik: ArmIkParams = ArmIkParams(max_iterations=30, position_tolerance=2e-6, rotation_tolerance=2e-5)
+
+    def __post_init__(self):
+        if not self.dt > 0.0:
+            raise ValueError(f"dt must be positive, got {self.dt}")
+        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 0):
+            raise ValueError(f"max_iterations must be an int >= 0, got {self.max_iterations!r}")
+        if not self.tolerance > 0.0:
+            raise ValueError(f"tolerance must be positive, got {self.tolerance}")
+        if not self.lipm_R > 0.0:
+            raise ValueError(f"lipm_R must be positive, got {self.lipm_R}")
+
+
+# ---------------------------------------------------------------------------
+# Hand trajectories
+# ---------------------------------------------------------------------------
+
+
+class HandTrajectory(Protocol):
+    """Desired world poses of both hand TCPs over time."""
+
+    def poses(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """R_WH ``(2, N, 3, 3)`` and p_WH ``(2, N, 3)`` (m) at times ``t (N,)``,
+        l then r."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ConstantHands:
+    """Hands held at fixed world poses (the prediction when only the current
+    command is known). R_WH ``(2, 3, 3)``, p_WH ``(2, 3)`` m, l then r."""
+
+    R_WH: np.ndarray
+    p_WH: np.ndarray
+
+    def __post_init__(self):
+        R = np.asarray(self.R_WH, dtype=float)
+        p = np.asarray(self.p_WH, dtype=float)
+        if R.shape != (2, 3, 3) or p.shape != (2, 3):
+            raise ValueError(f"expected R_WH (2, 3, 3) and p_WH (2, 3), got {R.shape}, {p.shape}")
+        if not (np.isfinite(R).all() and np.isfinite(p).all()):
+            raise ValueError("hand poses must be finite")
+        object.__setattr__(self, "R_WH", R)
+        object.__setattr__(self, "p_WH", p)
+
+    def poses(self, t):
+        n = np.shape(t)[0]
+        return (np.broadcast_to(self.R_WH[:, None], (2, n, 3, 3)), np.broadcast_to(self.p_WH[:, None], (2, n, 3)))
+
+
+@dataclasses.dataclass(frozen=True)
+class HandsOnWalkingFrame:
+    """Hands held at a fixed offset from the walking frame B of a walk
+    (:func:`gait.walking_frame`): X_WH(t) = X_WB(t) X_BH. B sits on the ground
+    (z = 0) with its x axis along the walking direction.
+
+    walk: the StepPlan of the whole walk. R_BH ``(2, 3, 3)``, p_BH ``(2, 3)`` m.
+    """
+
+    walk: StepPlan
+    R_BH: np.ndarray
+    p_BH: np.ndarray
+
+    def poses(self, t):
+        t = np.asarray(t, dtype=float)
+        p_B, yaw = gait.walking_frame(self.walk, t)
+        c, s = np.cos(yaw), np.sin(yaw)
+        Rz = np.zeros(t.shape + (3, 3))
+        Rz[..., 0, 0], Rz[..., 0, 1], Rz[..., 1, 0], Rz[..., 1, 1], Rz[..., 2, 2] = c, -s, s, c, 1.0
+        R = np.einsum("nij,sjk->snik", Rz, np.asarray(self.R_BH))
+        p = np.einsum("nij,sj->sni", Rz, np.asarray(self.p_BH))
+        p[..., 0] += p_B[:, 0]
+        p[..., 1] += p_B[:, 1]
+        return R, p
+
+
+# ---------------------------------------------------------------------------
+# Whole-body IK over a trajectory
+# ---------------------------------------------------------------------------
+
+
+def _rz(yaw: np.ndarray) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.zeros(np.shape(yaw) + (3, 3))
+    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1.0
+    return R
+
+
+@dataclasses.dataclass(frozen=True)
+class Targets:
+    """What the whole-body IK must realize on every sample.
+
+    p_WF ``(2, N, 3)`` m, yaw_F ``(2, N)`` rad: soles. R_WH ``(2, N, 3, 3)``,
+    p_WH ``(2, N, 3)`` m: hand TCPs. z_T ``(N,)`` m, yaw_T ``(N,)`` rad: the
+    torso's height and heading (its horizontal position is the unknown).
+    """
+
+    p_WF: np.ndarray
+    yaw_F: np.ndarray
+    R_WH: np.ndarray
+    p_WH: np.ndarray
+    z_T: np.ndarray
+    yaw_T: np.ndarray
+
+
+def targets_for(plan: StepPlan, hands: HandTrajectory, t: np.ndarray) -> Targets:
+    """The feet, hands and torso height/yaw of ``plan`` at times ``t``."""
+    feet = [gait.foot_trajectory(plan, s, t) for s in SIDES]
+    z_T, yaw_T = gait.torso_height_yaw(plan, t)
+    R_WH, p_WH = hands.poses(t)
+    return Targets(
+        p_WF=np.stack([f[0] for f in feet]),
+        yaw_F=np.stack([f[1] for f in feet]),
+        R_WH=np.asarray(R_WH, dtype=float),
+        p_WH=np.asarray(p_WH, dtype=float),
+        z_T=z_T,
+        yaw_T=yaw_T,
+    )
+
+
+def solve_whole_body(
+    p_WT: np.ndarray, targets: Targets, q_start: np.ndarray, arm_params: ArmIkParams
+) -> tuple[np.ndarray, dict]:
+    """Joint angles ``(N, 30)`` that put the feet and hands on their targets
+    for the torso positions ``p_WT (N, 3)`` (m; the torso is upright at
+    yaw_T). Legs by closed-form IK, arms by Eq. 7 from ``q_start (N, 30)``;
+    neck and grippers keep their q_start values.
+
+    Raises GenerationError when a foot is out of reach; returns with the
+    second value holding the arm IK status (``arm_ok (2, N)``,
+    ``hand_error (2, N)`` m).
+    """
+    R_WT = _rz(targets.yaw_T)
+    q = np.array(q_start, dtype=float, copy=True)
+    for k, s in enumerate(SIDES):
+        dp = targets.p_WF[k] - p_WT
+        p_TF = np.einsum("nji,nj->ni", R_WT, dp)
+        R_TF = _rz(targets.yaw_F[k] - targets.yaw_T)
+        leg = solve_leg_ik(s, R_TF, p_TF)
+        if not leg.reachable.all():
+            bad = int(np.flatnonzero(~leg.reachable)[0])
+            raise GenerationError(f"{s} foot out of reach at sample {bad} (p_TF = {np.round(p_TF[bad], 3)})")
+        q[:, robot.LEG[s]] = leg.q
+    info = {"arm_ok": np.empty((2, q.shape[0]), dtype=bool), "hand_error": np.empty((2, q.shape[0]))}
+    for k, s in enumerate(SIDES):
+        p_TH = np.einsum("nji,nj->ni", R_WT, targets.p_WH[k] - p_WT)
+        R_TH = np.einsum("nji,njk->nik", R_WT, targets.R_WH[k])
+        arm = solve_arm_ik_batch(s, R_TH, p_TH, q[:, robot.ARM[s]], arm_params)
+        q[:, robot.ARM[s]] = arm.q
+        info["arm_ok"][k] = arm.ok
+        info["hand_error"][k] = arm.position_error
+    return q, info
+
+
+# ---------------------------------------------------------------------------
+# LIPM initial guess
+# ---------------------------------------------------------------------------
+
+
+@functools.cache
+def nominal_com_height() -> float:
+    """CoM height of the nominal standing posture above the soles (m)."""
+    X = robot.nominal_torso_pose()
+    R = X.rotation().matrix()[None]
+    p = X.translation()[None]
+    wb = whole_body()
+    Rb, pb = wb.link_poses(R, p, robot.nominal_joint_angles()[None])
+    c = p_com(wb, Rb, pb)
+    return float(c[0, 2])
+
+
+def p_com(wb, R, p) -> np.ndarray:
+    """Whole-body CoM ``(N, 3)`` from body poses (time last)."""
+    s = wb._com
+    c = p + R[:, :, 0] * s[:, 0, None, None] + R[:, :, 1] * s[:, 1, None, None] + R[:, :, 2] * s[:, 2, None, None]
+    return (np.tensordot(wb.mass, c, axes=(0, 0)) / wb.total_mass).T
+
+
+def _hermite(tk: np.ndarray, x: np.ndarray, v: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cubic Hermite interpolation of samples x ``(K, d)`` with derivatives
+    v ``(K, d)`` at knots tk ``(K,)``, evaluated at t ``(N,)``: value and
+    derivative ``(N, d)``."""
+    i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, max(tk.size - 2, 0))
+    if tk.size < 2:
+        return np.broadcast_to(x[0], (t.size, x.shape[1])).copy(), np.broadcast_to(v[0], (t.size, x.shape[1])).copy()
+    h = (tk[i + 1] - tk[i])[:, None]
+    s = ((t - tk[i])[:, None]) / h
+    s2, s3 = s * s, s * s * s
+    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    val = h00 * x[i] + h10 * h * v[i] + h01 * x[i + 1] + h11 * h * v[i + 1]
+    d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
+    der = (d00 * x[i] + d01 * x[i + 1]) / h + d10 * v[i] + d11 * v[i + 1]
+    return val, der
+
+
+def lipm_zmp_planner(
+    t: np.ndarray, knot_t: np.ndarray, knot_p: np.ndarray, x0: np.ndarray, height: float, R: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """LIPM CoM trajectory from Drake's ZmpPlanner.
+
+    t ``(N,)`` s: evaluation times, from the first knot on. knot_t ``(K,)``,
+    knot_p ``(K, 2)``: the piecewise-linear desired ZMP (m). x0: ``(4,)`` the
+    initial CoM state (x, y, ẋ, ẏ) at knot_t[0]. height: CoM height (m).
+    Returns c ``(N, 2)`` (m) and ċ ``(N, 2)`` (m/s).
+    """
+    kt = np.array(knot_t, dtype=float)
+    # ZmpPlanner needs strictly increasing breaks.
+    for i in range(1, kt.size):
+        if kt[i] <= kt[i - 1]:
+            kt[i] = kt[i - 1] + 1e-6
+    zmp_d = PiecewisePolynomial.FirstOrderHold(kt, np.asarray(knot_p, dtype=float).T)
+    planner = ZmpPlanner()
+    planner.Plan(zmp_d, np.asarray(x0, dtype=float), height, GRAVITY, np.eye(2), R * np.eye(2))
+    # Evaluating Drake's trajectories costs about 4 µs a sample, so evaluate
+    # every 4th sample and fill in by cubic Hermite interpolation (the CoM is
+    # C² for a piecewise-linear ZMP; the error is below 0.1 µm).
+    tt = np.clip(t, kt[0], kt[-1])
+    coarse = np.unique(np.concatenate([tt[::4], tt[-1:]]))
+    cc = planner.get_nominal_com().vector_values(coarse).T
+    cdc = planner.get_nominal_comd().vector_values(coarse).T
+    c, cd = _hermite(coarse, cc, cdc, tt)
+    return c, cd
+
+
+# ---------------------------------------------------------------------------
+# Generation
+# ---------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class GenerationReport:
+    """What one generation did.
+
+    zmp_error_max, zmp_error_rms: per iteration, starting with the initial
+        trajectory (index 0), the largest and RMS distance between the
+        multibody and the desired ZMP over the window (m).
+    iterations: Eq. 5 corrections applied.
+    wall_time_s: wall-clock time of the generation (s).
+    num_samples: samples in the window.
+    hand_error_max: largest hand TCP position error of the arm IK (m).
+    arm_ik_ok: every arm IK sample converged.
+    """
+
+    zmp_error_max: tuple[float, ...]
+    zmp_error_rms: tuple[float, ...]
+    iterations: int
+    wall_time_s: float
+    num_samples: int
+    hand_error_max: float
+    arm_ik_ok: bool
+
+
+def _velocities(x: np.ndarray, dt: float, v0: np.ndarray) -> np.ndarray:
+    """Central differences along axis 0, the given first value, and a
+    backward difference at the end."""
+    v = np.empty_like(x)
+    v[1:-1] = (x[2:] - x[:-2]) / (2.0 * dt)
+    v[0] = v0
+    v[-1] = (x[-1] - x[-2]) / dt
+    return v
+
+
+def _zmp_errors(e: np.ndarray) -> tuple[float, float]:
+    """Largest and RMS ZMP error distance (m) over the samples that have a
+    three-point stencil (the two ends have none)."""
+    e = e[1:-1]
+    d = np.sqrt((e * e).sum(axis=1))
+    return float(d.max()), float(np.sqrt((d * d).mean()))
+
+
+class ArmStep:
+    """One damped least-squares step of Eq. 7 for one arm, over every sample,
+    from the body poses that the ZMP pass has already computed.
+
+    In a correction the torso moves by x^e while the hand must stay put, so
+    the arm must undo the shift. With the poses of the joint bodies at hand,
+    the world-frame Jacobian is just the joint axes and their lever arms to
+    the TCP, and a step costs a batched 6×6 solve: much cheaper than a fresh
+    IK solve, and exact to second order in the (millimetre) shift. The
+    null-space term of Eq. 7 is left out here (k = 0): it matters for the
+    limit avoidance of the initial solve, which is :func:`arm_ik` proper, and
+    a few millimetres of torso motion do not move a joint towards its limit.
+    This is a helper of the generator, not a second arm IK.
+    """
+
+    def __init__(self, side: str, wb=None):
+        wb = wb or whole_body()
+        self.side = side
+        found = [wb.body_of_joint(int(c)) for c in robot.ARM[side]]
+        self.joint_bodies = [b for b, _ in found]
+        self.joint_axes = [a for _, a in found]
+        frame = spec.FRAME_BY_NAME[f"{side}_hand_tcp"]
+        b, R_BL, p_BL = wb.body_of_link(frame.link)
+        self.tip = b
+        self.p_BH = p_BL + R_BL @ np.asarray(frame.p_LF)
+        self.R_BH = R_BL @ rpy_matrix(frame.rpy_LF)
+
+    def pose(self, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hand TCP pose from body poses (time last): R_WH ``(3, 3, N)``,
+        p_WH ``(3, N)``."""
+        Rb = R[self.tip]
+        p_H = p[self.tip] + np.einsum("ijn,j->in", Rb, self.p_BH)
+        R_H = np.einsum("ijn,jk->ikn", Rb, self.R_BH)
+        return R_H, p_H
+
+    def step(self, R, p, R_target, p_target, shift) -> tuple[np.ndarray, np.ndarray]:
+        """Joint change ``(N, 7)`` that brings the TCP to its world target
+        (R_target ``(N, 3, 3)``, p_target ``(N, 3)``) after the whole arm has
+        been translated by ``shift (N, 3)`` with the torso; and the position
+        error ``(N,)`` (m) before the step."""
+        R_H, p_H = self.pose(R, p)
+        N = p_H.shape[1]
+        e_p = p_target.T - p_H - shift.T  # (3, N)
+        # Rotation error: vee of the antisymmetric part of R* R_Hᵀ is sin θ u,
+        # ½ Σ_j r_j × r*_j over the columns; θ/sin θ by its series (θ small).
+        Rt = np.moveaxis(R_target, 0, -1)
+        e_r = np.zeros((3, N))
+        for j in range(3):
+            a, b = R_H[:, j], Rt[:, j]
+            e_r += 0.5 * np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+        s2 = (e_r * e_r).sum(axis=0)
+        e_r *= 1.0 + s2 / 6.0
+        inv_l = 1.0 / TASK_LENGTH
+        J = np.empty((N, 6, 7))
+        for j, (b, ax) in enumerate(zip(self.joint_bodies, self.joint_axes)):
+            w = R[b][:, ax]  # (3, N) joint axis in world
+            r = p_H - p[b]
+            J[:, 0, j], J[:, 1, j], J[:, 2, j] = w
+            J[:, 3, j] = (w[1] * r[2] - w[2] * r[1]) * inv_l
+            J[:, 4, j] = (w[2] * r[0] - w[0] * r[2]) * inv_l
+            J[:, 5, j] = (w[0] * r[1] - w[1] * r[0]) * inv_l
+        dx = np.concatenate([e_r, e_p * inv_l]).T  # (N, 6)
+        A = J @ np.swapaxes(J, 1, 2)
+        A += 1e-10 * np.eye(6)
+        dq = np.einsum("nji,nj->ni", J, np.linalg.solve(A, dx[..., None])[..., 0])
+        return dq, np.sqrt((e_p * e_p).sum(axis=0))
+
+
+@functools.cache
+def _arm_steps() -> tuple[ArmStep, ArmStep]:
+    return ArmStep("l"), ArmStep("r")
+
+
+def _solve_legs(p_WT: np.ndarray, targets: Targets, q: np.ndarray) -> None:
+    """Closed-form leg IK into ``q`` (in place) for the torso at p_WT."""
+    R_WT = _rz(targets.yaw_T)
+    for k, s in enumerate(SIDES):
+        p_TF = np.einsum("nji,nj->ni", R_WT, targets.p_WF[k] - p_WT)
+        leg = solve_leg_ik(s, _rz(targets.yaw_F[k] - targets.yaw_T), p_TF)
+        if not leg.reachable.all():
+            bad = int(np.flatnonzero(~leg.reachable)[0])
+            raise GenerationError(f"{s} foot out of reach at sample {bad} (p_TF = {np.round(p_TF[bad], 3)})")
+        q[:, robot.LEG[s]] = leg.q
+
+
+def iterate_zmp(
+    p_WT: np.ndarray,
+    q: np.ndarray,
+    targets: Targets,
+    p_des: np.ndarray,
+    params: FastMethodParams,
+    hold_initial_velocity: bool,
+    max_iterations: int | None = None,
+):
+    """The Sec. 3 loop from an initial whole-body trajectory (not modified).
+
+    Each pass computes the multibody ZMP; unless done, it solves Eq. 5/6 for
+    x^e, shifts the torso, re-solves the legs in closed form and takes an
+    Eq. 7 step on each arm (:class:`ArmStep`). The loop ends when the largest
+    error is under ``params.tolerance``, when it fails to fall by 10 %, or
+    after ``max_iterations`` corrections; the best pass is returned.
+
+    Returns ``(p_WT, q, zmp_result, errors_max, errors_rms, hand_error)``
+    with the per-pass errors in metres (index 0 = initial trajectory) and the
+    largest hand TCP position error (m) of the returned trajectory.
+    """
+    wb = whole_body()
+    arms = _arm_steps()
+    dt = params.dt
+    R_WT = _rz(targets.yaw_T)
+    n_max = params.max_iterations if max_iterations is None else max_iterations
+    errs_max, errs_rms = [], []
+    p_WT = p_WT.copy()
+    q = q.copy()
+    best = None
+    while True:
+        Rb, pb = wb.link_poses(R_WT, p_WT, q)
+        res = wb.zmp(Rb, pb, dt)
+        e = p_des - res.p_zmp
+        emax, erms = _zmp_errors(e)
+        errs_max.append(emax)
+        errs_rms.append(erms)
+        if best is None or emax < best[0]:
+            best = (emax, p_WT.copy(), q.copy(), res, Rb, pb)
+        if emax < params.tolerance or len(errs_max) > n_max:
+            break
+        # The start-of-window residual of an online regeneration cannot be
+        # corrected away: stop when the error no longer falls.
+        if len(errs_max) >= 2 and emax > 0.9 * errs_max[-2]:
+            break
+        xe = solve_zmp_correction(
+            res.eq5_coefficient, e, dt, hold_initial_velocity=hold_initial_velocity, rest_at_end=True
+        )
+        p_WT[:, :2] += xe
+        shift = np.column_stack([xe, np.zeros(xe.shape[0])])
+        for k, s in enumerate(SIDES):
+            dq, _ = arms[k].step(Rb, pb, targets.R_WH[k], targets.p_WH[k], shift)
+            q[:, robot.ARM[s]] += dq
+        _solve_legs(p_WT, targets, q)
+    _, p_WT, q, res, Rb, pb = best
+    hand_error = 0.0
+    for k in range(2):
+        _, p_H = arms[k].pose(Rb, pb)
+        hand_error = max(hand_error, float(np.abs(p_H.T - targets.p_WH[k]).max()))
+    return p_WT, q, res, errs_max, errs_rms, hand_error
+
+
+def _offset_sources(
+    plan: StepPlan, previous: WalkingReference, t: np.ndarray
+) -> list[tuple[np.ndarray, bool, np.ndarray]]:
+    """Where in ``previous`` to take the torso-minus-LIPM offset (the
+    multibody correction) for each new sample time, as a list of
+    ``(index (N,), mirror, weight (N,))`` whose weights sum to one.
+
+    When the new plan ends n steps later than the previous one (n = 1 in
+    steady walking), it is the previous plan shifted by n steps: the same
+    steps ahead, the same final stop. So the offset at time t is taken from
+    t − n·period, mirrored left-right when the last steps are by different
+    feet, and rotated with the heading (see :func:`torso_from_lipm`). Over
+    the first step the guess blends from the previous offset at the same
+    time (exact continuity at the start) to the shifted one.
+    """
+    def index(times):
+        return np.clip(np.round((times - previous.t0) / previous.dt).astype(int), 0, previous.num_samples - 1)
+
+    same = index(t)
+    old_plan = previous.plan
+    if not isinstance(old_plan, StepPlan) or not old_plan.steps or not plan.steps:
+        return [(same, False, np.ones(t.shape))]
+    shift = plan.t_last_touchdown - old_plan.t_last_touchdown
+    if shift <= 0.5 * previous.dt:
+        return [(same, False, np.ones(t.shape))]
+    n = round(shift / plan.params.period)
+    mirror = n % 2 == 1 and plan.steps[-1].side != old_plan.steps[-1].side
+    T = plan.params.period
+    w = gait.smoothstep((t - (t[0] + 0.25 * T)) / (0.75 * T))
+    return [(same, False, 1.0 - w), (index(t - shift), mirror, w)]
+
+
+def torso_from_lipm(
+    c: np.ndarray, yaw_T: np.ndarray, x_old: np.ndarray, c_old: np.ndarray, yaw_old: np.ndarray, mirror: bool = False
+) -> np.ndarray:
+    """Initial torso horizontal positions ``(N, 2)``: the new LIPM plan ``c``
+    plus the old torso-minus-LIPM offset ``x_old − c_old``, carried from the
+    old heading ``yaw_old`` to the new one ``yaw_T`` (and mirrored left-right
+    in the torso frame if ``mirror``)."""
+    d = x_old - c_old
+    # Offset in the old torso frame.
+    co, so = np.cos(yaw_old), np.sin(yaw_old)
+    fx, fy = co * d[:, 0] + so * d[:, 1], -so * d[:, 0] + co * d[:, 1]
+    if mirror:
+        fy = -fy
+    cn, sn = np.cos(yaw_T), np.sin(yaw_T)
+    return c + np.column_stack([cn * fx - sn * fy, sn * fx + cn * fy])
+
+
+def generate(
+    plan: StepPlan,
+    hands: HandTrajectory,
+    previous: WalkingReference,
+    t_now: float | None = None,
+    params: FastMethodParams = FastMethodParams(),
+) -> tuple[WalkingReference, GenerationReport]:
+    """Generate the reference for ``plan``, continuing ``previous``.
+
+    plan: the new step plan; its ``t_start`` must not be before the window
+        start, and its feet must match the previous reference's there.
+    hands: desired hand trajectory (world) over the window.
+    previous: the current reference (:func:`standing_reference` at start-up).
+    t_now: when the plan arrived (s); the window starts at the last sample
+        of ``previous`` at or before it. Default: ``plan.t_start``.
+    params: method parameters; ``params.dt`` must equal ``previous.dt``.
+
+    The new reference runs from the window start to ``plan.t_end`` and is
+    continuous with ``previous`` in torso position and velocity there.
+    """
+    wall0 = time.perf_counter()
+    if abs(previous.dt - params.dt) > 1e-12:
+        raise ValueError(f"previous reference is sampled at {previous.dt} s, the method at {params.dt} s")
+    dt = params.dt
+    t_now = plan.t_start if t_now is None else float(t_now)
+    k0 = previous.index_at(t_now)
+    t_s = previous.t0 + k0 * dt
+    if plan.t_start < t_s - 1e-9:
+        raise ValueError(f"the plan starts at {plan.t_start} s, before the window start {t_s} s")
+    N = int(math.ceil((plan.t_end - t_s) / dt - 1e-9)) + 1
+    N = max(N, 4)
+    t = t_s + dt * np.arange(N)
+    old = np.minimum(k0 + np.arange(N), previous.num_samples - 1)
+
+    p_zmp_start = previous.p_zmp_desired[k0]
+    knot_t, knot_p = gait.zmp_knots(plan, p_zmp_start)
+    if knot_t[0] > t_s:
+        knot_t = np.concatenate([[t_s], knot_t])
+        knot_p = np.vstack([p_zmp_start, knot_p])
+    p_des = np.column_stack([np.interp(t, knot_t, knot_p[:, 0]), np.interp(t, knot_t, knot_p[:, 1])])
+    targets = targets_for(plan, hands, t)
+
+    # Initial trajectory: LIPM from the previous LIPM state, plus the old offset.
+    height = params.lipm_height or nominal_com_height()
+    x0 = np.concatenate([previous.com_lipm[k0], previous.comd_lipm[k0]])
+    c, cd = lipm_zmp_planner(t, knot_t, knot_p, x0, height, params.lipm_R)
+    xy = c.copy()
+    q0 = np.zeros((N, robot.NUM_JOINTS))
+    for src, mirror, w in _offset_sources(plan, previous, t):
+        off = torso_from_lipm(c, targets.yaw_T, previous.p_WT[src, :2], previous.com_lipm[src], previous.yaw_T[src], mirror)
+        xy += w[:, None] * (off - c)
+        # Warm start of the arm IK from the same samples (arms swapped and
+        # mirrored where the offset is).
+        qs = previous.q[src]
+        if mirror:
+            qs = qs.copy()
+            qs[:, robot.ARM["l"]] = robot.mirror_arm(previous.q[src][:, robot.ARM["r"]])
+            qs[:, robot.ARM["r"]] = robot.mirror_arm(previous.q[src][:, robot.ARM["l"]])
+        q0 += w[:, None] * qs
+    p_WT = np.column_stack([xy, targets.z_T])
+    q, info = solve_whole_body(p_WT, targets, q0, params.arm_ik)
+
+    p_WT, q, res, errs_max, errs_rms, hand_error = iterate_zmp(p_WT, q, targets, p_des, params, hold_initial_velocity=True)
+    ref = WalkingReference(
+        t0=t_s,
+        dt=dt,
+        p_WT=p_WT,
+        v_WT=_velocities(p_WT, dt, previous.v_WT[k0]),
+        yaw_T=targets.yaw_T,
+        p_WF=targets.p_WF,
+        yaw_F=targets.yaw_F,
+        p_WH=targets.p_WH,
+        R_WH=targets.R_WH,
+        q=q,
+        v=_velocities(q, dt, previous.v[k0]),
+        p_zmp_desired=p_des,
+        p_zmp=res.p_zmp,
+        com_lipm=c,
+        comd_lipm=cd,
+        **_phases(plan),
+        plan=plan,
+    )
+    report = GenerationReport(
+        zmp_error_max=tuple(errs_max),
+        zmp_error_rms=tuple(errs_rms),
+        iterations=len(errs_max) - 1,
+        wall_time_s=time.perf_counter() - wall0,
+        num_samples=N,
+        hand_error_max=hand_error,
+        arm_ik_ok=bool(info["arm_ok"].all()),
+    )
+    return ref, report
+
+
+def _phases(plan: StepPlan | None) -> dict:
+    if plan is None:
+        return dict(phase_times=[-math.inf], phase_values=[int(gait.Phase.DOUBLE)], phase_steps=[-1])
+    times, values, steps = gait.phase_schedule(plan)
+    return dict(phase_times=times, phase_values=values, phase_steps=steps)
+
+
+def standing_reference(
+    left: Footprint,
+    right: Footprint,
+    hands: HandTrajectory,
+    t0: float = 0.0,
+    gait_params: GaitParams = GaitParams(),
+    params: FastMethodParams = FastMethodParams(),
+) -> WalkingReference:
+    """A reference standing still on two footprints from ``t0`` on, with the
+    torso placed so that the CoM is over the middle of the feet (static
+    balance: the ZMP is the CoM's projection) and the hands at ``hands(t0)``."""
+    plan = StepPlan(t0, left, right, (), gait_params)
+    t = np.array([t0, t0 + params.dt])
+    targets = targets_for(plan, hands, t)
+    p_zmp = np.broadcast_to(gait.desired_zmp(plan, t0), (2, 2)).copy()
+    wb = whole_body()
+    R_WT = _rz(targets.yaw_T)
+    # Start with the CoM of the nominal posture ahead of the torso.
+    xy = p_zmp[0] - (R_WT[0, :2, :2] @ np.array([0.03, 0.0]))
+    p_WT = np.column_stack([np.broadcast_to(xy, (2, 2)), targets.z_T])
+    q = np.broadcast_to(robot.nominal_joint_angles(), (2, robot.NUM_JOINTS)).copy()
+    for _ in range(8):
+        q, info = solve_whole_body(p_WT, targets, q, params.arm_ik)
+        Rb, pb = wb.link_poses(R_WT, p_WT, q)
+        com = p_com(wb, Rb, pb)
+        shift = p_zmp[0] - com[0, :2]
+        if np.abs(shift).max() < 1e-7:
+            break
+        p_WT[:, :2] += shift
+    if not info["arm_ok"].all():
+        raise GenerationError("the hands are out of reach of the standing posture")
+    zero = np.zeros((2, 3))
+    return WalkingReference(
+        t0=t0,
+        dt=params.dt,
+        p_WT=p_WT,
+        v_WT=zero,
+        yaw_T=targets.yaw_T,
+        p_WF=targets.p_WF,
+        yaw_F=targets.yaw_F,
+        p_WH=targets.p_WH,
+        R_WH=targets.R_WH,
+        q=q,
+        v=np.zeros_like(q),
+        p_zmp_desired=p_zmp,
+        p_zmp=com[:, :2],
+        com_lipm=p_zmp,
+        comd_lipm=np.zeros((2, 2)),
+        **_phases(None),
+        plan=None,
+    )

@@ -1,0 +1,296 @@
+"""The whole-body reference trajectory passed from the pattern generator to
+the balance compensator.
+
+A :class:`WalkingReference` is immutable: its arrays are read-only and it
+copies as itself, which makes it safe (and free) to keep in Drake abstract
+state, where Drake clones state values on every event. It is sampled every
+``dt`` seconds (5 ms) from ``t0`` and interpolated linearly in between by
+:meth:`WalkingReference.sample`, which the 1 kHz compensator calls every tick:
+all continuous channels are packed into one ``(N, D)`` array at construction,
+so a sample is one blend of two rows (a few µs).
+
+Frames (monogram notation): W world, T torso, F a sole frame
+``{side}_sole``, H a hand's tool centre point ``{side}_hand_tcp``. Arrays
+indexed by side use the order of :data:`SIDES`, ``("l", "r")``.
+"""
+
+from __future__ import annotations
+
+import bisect
+import dataclasses
+import math
+
+import numpy as np
+
+from handwalk.model import robot
+from handwalk.walking.gait import SIDES, Phase
+
+NUM_JOINTS = robot.NUM_JOINTS
+
+
+def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)`` (w, x, y, z)."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - w * z)
+    R[..., 0, 2] = 2 * (x * z + w * y)
+    R[..., 1, 0] = 2 * (x * y + w * z)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - w * x)
+    R[..., 2, 0] = 2 * (x * z - w * y)
+    R[..., 2, 1] = 2 * (y * z + w * x)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def matrix_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w, x, y, z) ``(..., 4)`` of rotation matrices
+    ``(..., 3, 3)``, with w ≥ 0, by the largest-pivot method."""
+    R = np.asarray(R, dtype=float)
+    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
+    t = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=-1)
+    k = np.argmax(t, axis=-1)
+    s = 0.5 / np.sqrt(np.take_along_axis(t, k[..., None], axis=-1)[..., 0])
+    d21, d12 = R[..., 2, 1], R[..., 1, 2]
+    d02, d20 = R[..., 0, 2], R[..., 2, 0]
+    d10, d01 = R[..., 1, 0], R[..., 0, 1]
+    cand = [
+        np.stack([0.25 / s, (d21 - d12) * s, (d02 - d20) * s, (d10 - d01) * s], axis=-1),
+        np.stack([(d21 - d12) * s, 0.25 / s, (d01 + d10) * s, (d02 + d20) * s], axis=-1),
+        np.stack([(d02 - d20) * s, (d01 + d10) * s, 0.25 / s, (d12 + d21) * s], axis=-1),
+        np.stack([(d10 - d01) * s, (d02 + d20) * s, (d12 + d21) * s, 0.25 / s], axis=-1),
+    ]
+    q = cand[0]
+    for i in range(1, 4):
+        q = np.where((k == i)[..., None], cand[i], q)
+    q = q * np.where(q[..., :1] < 0.0, -1.0, 1.0)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class ReferenceSample:
+    """The reference at one time ``t`` (s). Arrays are fresh copies.
+
+    p_WT (3,) m, v_WT (3,) m/s: torso position and velocity in world.
+    yaw_T (rad): torso heading; the torso is kept upright, so R_WT = Rz(yaw_T).
+    p_WF (2, 3) m, yaw_F (2,) rad: sole poses (soles are flat), l then r.
+    p_WH (2, 3) m, quat_WH (2, 4) (w, x, y, z): hand TCP poses, l then r.
+    q (30,) rad (m for grippers), v (30,) rad/s: joint angles and velocities
+        in actuator order (:data:`spec.ACTUATED_JOINTS`).
+    p_zmp (2,) m: desired ZMP in world.
+    phase (:class:`Phase`), step_index (int): support phase and the walk-wide
+        index of the step being executed.
+    Derived on access: R_WT (3, 3), R_WF (2, 3, 3), R_WH (2, 3, 3).
+    """
+
+    __slots__ = ("t", "p_WT", "v_WT", "yaw_T", "p_WF", "yaw_F", "p_WH", "quat_WH", "q", "v", "p_zmp", "phase", "step_index")
+
+    def __init__(self, t, row, phase, step_index, layout):
+        self.t = t
+        self.p_WT = row[layout["p_WT"]]
+        self.v_WT = row[layout["v_WT"]]
+        self.yaw_T = float(row[layout["yaw_T"]])
+        self.p_WF = row[layout["p_WF"]].reshape(2, 3)
+        self.yaw_F = row[layout["yaw_F"]]
+        self.p_WH = row[layout["p_WH"]].reshape(2, 3)
+        quat = row[layout["quat_WH"]].reshape(2, 4)
+        self.quat_WH = quat / np.sqrt((quat * quat).sum(axis=1, keepdims=True))
+        self.q = row[layout["q"]]
+        self.v = row[layout["v"]]
+        self.p_zmp = row[layout["p_zmp"]]
+        self.phase = phase
+        self.step_index = step_index
+
+    @property
+    def R_WT(self) -> np.ndarray:
+        return _rz(self.yaw_T)
+
+    @property
+    def R_WF(self) -> np.ndarray:
+        return np.array([_rz(float(y)) for y in self.yaw_F])
+
+    @property
+    def R_WH(self) -> np.ndarray:
+        return _quat_to_matrix(self.quat_WH)
+
+    def __repr__(self) -> str:
+        return f"ReferenceSample(t={self.t:.3f}, phase={Phase(self.phase).name}, step={self.step_index})"
+
+
+def _layout() -> dict[str, slice]:
+    sizes = [("p_WT", 3), ("v_WT", 3), ("yaw_T", 1), ("p_WF", 6), ("yaw_F", 2), ("p_WH", 6),
+             ("quat_WH", 8), ("q", NUM_JOINTS), ("v", NUM_JOINTS), ("p_zmp", 2)]
+    out, i = {}, 0
+    for name, n in sizes:
+        out[name] = slice(i, i + n) if n > 1 else i
+        i += n
+    out["_width"] = i
+    return out
+
+
+_LAYOUT = _layout()
+
+
+def _frozen(a, shape=None) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    if shape is not None and a.shape != shape:
+        raise ValueError(f"expected shape {shape}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError("reference arrays must be finite")
+    a.setflags(write=False)
+    return a
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class WalkingReference:
+    """A whole-body reference trajectory on a uniform time grid.
+
+    Samples k = 0..N−1 at times t0 + k·dt (s). Per sample:
+
+    p_WT ``(N, 3)`` m, v_WT ``(N, 3)`` m/s: torso position and velocity.
+    yaw_T ``(N,)`` rad: torso heading (R_WT = Rz(yaw_T), the torso is upright).
+    p_WF ``(2, N, 3)`` m, yaw_F ``(2, N)`` rad: sole poses, l then r.
+    p_WH ``(2, N, 3)`` m, R_WH ``(2, N, 3, 3)``: hand TCP poses, l then r.
+    q ``(N, 30)``, v ``(N, 30)``: joint angles (rad, m) and velocities in
+        actuator order.
+    p_zmp_desired ``(N, 2)`` m: the desired ZMP.
+    p_zmp ``(N, 2)`` m: the multibody ZMP of this trajectory (Eq. 1), for
+        diagnostics.
+    com_lipm ``(N, 2)`` m, comd_lipm ``(N, 2)`` m/s: the LIPM solution that
+        seeded the generation; the next regeneration starts its LIPM from
+        here, so consecutive LIPM plans join smoothly.
+    phase_times ``(P,)`` s, phase_values ``(P,)``, phase_steps ``(P,)``: the
+        support phase (:class:`Phase`) and step index from each time on.
+    plan: the StepPlan this reference realizes (or None for standing).
+    """
+
+    t0: float
+    dt: float
+    p_WT: np.ndarray
+    v_WT: np.ndarray
+    yaw_T: np.ndarray
+    p_WF: np.ndarray
+    yaw_F: np.ndarray
+    p_WH: np.ndarray
+    R_WH: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    p_zmp_desired: np.ndarray
+    p_zmp: np.ndarray
+    com_lipm: np.ndarray
+    comd_lipm: np.ndarray
+    phase_times: np.ndarray
+    phase_values: np.ndarray
+    phase_steps: np.ndarray
+    plan: object = None
+
+    def __post_init__(self):
+        if not (math.isfinite(self.t0) and self.dt > 0.0):
+            raise ValueError(f"need a finite t0 and a positive dt, got {self.t0}, {self.dt}")
+        N = np.shape(self.p_WT)[0]
+        if N < 2:
+            raise ValueError("a reference needs at least two samples")
+        J = NUM_JOINTS
+        shapes = dict(
+            p_WT=(N, 3), v_WT=(N, 3), yaw_T=(N,), p_WF=(2, N, 3), yaw_F=(2, N), p_WH=(2, N, 3),
+            R_WH=(2, N, 3, 3), q=(N, J), v=(N, J), p_zmp_desired=(N, 2), p_zmp=(N, 2),
+            com_lipm=(N, 2), comd_lipm=(N, 2),
+        )
+        for name, shape in shapes.items():
+            object.__setattr__(self, name, _frozen(getattr(self, name), shape))
+        pt = np.array(self.phase_times, dtype=float)
+        pv = np.array(self.phase_values, dtype=int)
+        ps = np.array(self.phase_steps, dtype=int)
+        if pt.ndim != 1 or pv.shape != pt.shape or ps.shape != pt.shape or pt.size == 0:
+            raise ValueError("phase_times, phase_values and phase_steps must be equal-length, non-empty")
+        for a in (pt, pv, ps):
+            a.setflags(write=False)
+        object.__setattr__(self, "phase_times", pt)
+        object.__setattr__(self, "phase_values", pv)
+        object.__setattr__(self, "phase_steps", ps)
+        # Precomputed for sample(): one packed row per sample, and plain lists.
+        L = _LAYOUT
+        packed = np.empty((N, L["_width"]))
+        packed[:, L["p_WT"]] = self.p_WT
+        packed[:, L["v_WT"]] = self.v_WT
+        packed[:, L["yaw_T"]] = np.unwrap(self.yaw_T)
+        packed[:, L["p_WF"]] = np.swapaxes(self.p_WF, 0, 1).reshape(N, 6)
+        packed[:, L["yaw_F"]] = np.unwrap(self.yaw_F, axis=1).T
+        packed[:, L["p_WH"]] = np.swapaxes(self.p_WH, 0, 1).reshape(N, 6)
+        quat = matrix_to_quat(self.R_WH)  # (2, N, 4)
+        # Keep consecutive quaternions in one hemisphere so that blending works.
+        for s in range(2):
+            flip = np.cumprod(np.where((quat[s, 1:] * quat[s, :-1]).sum(axis=1) < 0.0, -1.0, 1.0))
+            quat[s, 1:] *= flip[:, None]
+        packed[:, L["quat_WH"]] = np.swapaxes(quat, 0, 1).reshape(N, 8)
+        packed[:, L["q"]] = self.q
+        packed[:, L["v"]] = self.v
+        packed[:, L["p_zmp"]] = self.p_zmp_desired
+        packed.setflags(write=False)
+        object.__setattr__(self, "_packed", packed)
+        object.__setattr__(self, "_phase_list", pt.tolist())
+        object.__setattr__(self, "_phase_values_list", [Phase(int(v)) for v in pv])
+        object.__setattr__(self, "_phase_steps_list", ps.tolist())
+
+    # Immutable: copies are the object itself (Drake clones abstract state
+    # with deepcopy on every event).
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
+    @property
+    def num_samples(self) -> int:
+        return self.p_WT.shape[0]
+
+    @property
+    def t_end(self) -> float:
+        """Time of the last sample (s); sample() holds it afterwards."""
+        return self.t0 + (self.num_samples - 1) * self.dt
+
+    @property
+    def times(self) -> np.ndarray:
+        return self.t0 + self.dt * np.arange(self.num_samples)
+
+    @property
+    def R_WT(self) -> np.ndarray:
+        """``(N, 3, 3)`` torso orientations, Rz(yaw_T)."""
+        c, s = np.cos(self.yaw_T), np.sin(self.yaw_T)
+        R = np.zeros((self.num_samples, 3, 3))
+        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+        return R
+
+    def index_at(self, t: float) -> int:
+        """The sample at or just before ``t``, clamped to the grid."""
+        k = int(math.floor((t - self.t0) / self.dt + 1e-9))
+        return min(max(k, 0), self.num_samples - 1)
+
+    def sample(self, t: float) -> ReferenceSample:
+        """The reference at time ``t`` (s), linearly interpolated between the
+        5 ms samples and held constant outside [t0, t_end]. Hand orientations
+        are blended as quaternions and renormalized. Cost: a few µs."""
+        x = (t - self.t0) / self.dt
+        N = self.num_samples
+        if x <= 0.0:
+            row = self._packed[0].copy()
+        elif x >= N - 1:
+            row = self._packed[N - 1].copy()
+        else:
+            k = int(x)
+            w = x - k
+            row = self._packed[k] * (1.0 - w) + self._packed[k + 1] * w
+        if x >= N - 1 or x <= 0.0:
+            # At rest outside the trajectory: velocities are zero past the end.
+            if x >= N - 1:
+                row[_LAYOUT["v_WT"]] = 0.0
+                row[_LAYOUT["v"]] = 0.0
+        i = bisect.bisect_right(self._phase_list, t) - 1
+        if i < 0:
+            i = 0
+        return ReferenceSample(t, row, self._phase_values_list[i], self._phase_steps_list[i], _LAYOUT)
