@@ -23,10 +23,10 @@ from handwalk.systems.sensors import (
     GaussianSequence,
     SensorNoise,
     ZmpSensor,
+    FootSensorGeometry,
     add_sensors,
-    combined_zmp,
     foot_cop,
-    wrench_about_sole,
+    measured_zmp,
 )
 
 NOISE = SensorNoise(
@@ -96,24 +96,45 @@ def test_foot_cop_recovers_the_point_of_a_contact_force():
     assert np.all(foot_cop(np.zeros(6), d) == 0.0)  # a foot in the air: Fo, no NaN
 
 
-def test_combined_zmp_is_the_force_weighted_mean_of_coplanar_foot_cops():
-    """With both soles in one horizontal plane (any yaw), the ZMP of the summed
-    wrench is the normal-force-weighted mean of the feet's CoPs in world."""
+def test_zmp_is_the_force_weighted_mean_of_coplanar_foot_cops():
+    """For massless foot plates and both soles in one horizontal plane (any
+    yaw), the measured ZMP is the normal-force-weighted mean of the feet's
+    CoPs in world, and the total normal force is their sum."""
     rng = np.random.default_rng(2)
-    d = 0.03
+    feet = [FootSensorGeometry(sensor_height=0.03, plate_mass=0.0, p_SPcm=(0.02, 0.0, -0.015))] * 2
     for _ in range(100):
-        R, p, w, cops = [], [], [], []
-        for _side in range(2):
+        R, p, readings, cops = [], [], [], []
+        for _foot in feet:
             R_WF = RollPitchYaw(0, 0, rng.uniform(-1, 1)).ToRotationMatrix().matrix()
             p_WF = np.array([*rng.uniform(-1, 1, 2), 0.02])
             f = np.array([*rng.uniform(-30, 30, 2), rng.uniform(20, 400)])
             wrench_S = np.concatenate([rng.uniform(-5, 5, 2), [rng.uniform(-1, 1)], f])
-            R.append(R_WF), p.append(p_WF), w.append(wrench_about_sole(wrench_S, d))
-            cops.append((R_WF @ foot_cop(wrench_S, d) + p_WF, f[2]))
-        p_WZ, f_total = combined_zmp(np.array(w), np.array(R), np.array(p))
+            R.append(R_WF), p.append(p_WF), readings.append(wrench_S)
+            cops.append((R_WF @ foot_cop(wrench_S, 0.03) + p_WF, f[2]))
+        p_WZ, f_total, normals = measured_zmp(readings, R, p, feet)
         expected = sum(c * fz for c, fz in cops) / sum(fz for _, fz in cops)
         np.testing.assert_allclose(p_WZ, expected, atol=1e-12)
         assert f_total == pytest.approx(sum(fz for _, fz in cops))
+        assert normals == pytest.approx([fz for _, fz in cops])
+
+
+def test_a_raised_foot_reads_no_ground_force_whatever_its_tilt():
+    """A foot in the air, its sensor carrying only the plate's weight, has no
+    ground reaction: normal force 0 for any sole orientation, and the ZMP is
+    that of the other foot alone."""
+    rng = np.random.default_rng(4)
+    foot = FootSensorGeometry.from_spec("l")
+    g = 9.81
+    for _ in range(20):
+        R_WF = RollPitchYaw(*rng.uniform(-0.5, 0.5, 3)).ToRotationMatrix().matrix()
+        weight_S = R_WF.T @ [0.0, 0.0, -foot.plate_mass * g]
+        hanging = np.concatenate([np.cross(foot.p_SPcm, weight_S), weight_S])
+        standing = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 300.0]) + np.concatenate(
+            [np.cross(foot.p_SPcm, [0, 0, -foot.plate_mass * g]), [0, 0, -foot.plate_mass * g]])
+        p_WZ, f_total, normals = measured_zmp(
+            [hanging, standing], [R_WF, np.eye(3)], [[0.1, 0.2, 0.05], [0.3, -0.1, 0.0]], [foot, foot])
+        assert abs(normals[0]) < 1e-9 and f_total == pytest.approx(300.0)
+        np.testing.assert_allclose(p_WZ, [0.3, -0.1, 0.0], atol=1e-12)
 
 
 def test_zmp_sensor_reads_footprints_and_poses_alike():

@@ -188,7 +188,7 @@ def rotation_vector_quaternion(theta: np.ndarray) -> np.ndarray:
     theta = np.asarray(theta, dtype=float)
     angle = math.sqrt(theta @ theta)
     if angle < 1e-12:
-        return np.array([1.0, *(0.5 * theta)])  # first order, exact to 1e-25
+        return np.array([1.0, *(0.5 * theta)])  # first order: exact in double precision
     return np.array([math.cos(angle / 2), *(math.sin(angle / 2) / angle * theta)])
 
 
@@ -212,22 +212,6 @@ def sensor_wrench_map(X_SJc: RigidTransform) -> np.ndarray:
     return A
 
 
-def remove_outboard_weight(
-    wrench_S: np.ndarray, mass: float, p_SScm: np.ndarray, R_WS: np.ndarray
-) -> np.ndarray:
-    """The wrench [τ; f]_S (about So, in S) that the world applies to the
-    outboard body, from the sensor reading ``wrench_S``.
-
-    At rest the outboard body (e.g. the foot plate below the ankle F/T
-    sensor, ``mass`` kg with its centre of mass at p_SScm) carries its weight,
-    so the sensor reads the contact wrench plus that weight; this removes the
-    weight, using the sensor frame's orientation R_WS.
-    """
-    f_gravity_S = R_WS.T @ np.array([0.0, 0.0, -mass * GRAVITY])
-    tau_gravity_S = np.cross(p_SScm, f_gravity_S)
-    return np.asarray(wrench_S, dtype=float) - np.concatenate([tau_gravity_S, f_gravity_S])
-
-
 def foot_cop(wrench_S: np.ndarray, sensor_height: float, min_normal_force: float = 1.0) -> np.ndarray:
     """Centre of pressure p_FZ (m) in the sole frame F of the contact wrench
     [τ; f]_S read by a sensor at S, ``sensor_height`` m straight above Fo with
@@ -242,45 +226,6 @@ def foot_cop(wrench_S: np.ndarray, sensor_height: float, min_normal_force: float
         return np.zeros(3)
     d = float(sensor_height)
     return np.array([(-tau_y - d * f_x) / f_z, (tau_x - d * f_y) / f_z, 0.0])
-
-
-def wrench_about_sole(wrench_S: np.ndarray, sensor_height: float) -> np.ndarray:
-    """The same wrench about the sole origin Fo, ``sensor_height`` m straight
-    below So (S parallel to F): τ_F = τ_S + p_FS × f."""
-    w = np.asarray(wrench_S, dtype=float)
-    d = float(sensor_height)
-    f = w[3:]
-    return np.concatenate([w[:3] + np.array([-d * f[1], d * f[0], 0.0]), f])
-
-
-def combined_zmp(
-    wrenches_F: np.ndarray,
-    R_WF: np.ndarray,
-    p_WF: np.ndarray,
-    min_normal_force: float = MIN_NORMAL_FORCE_N,
-) -> tuple[np.ndarray, float]:
-    """The ZMP p_WZ (m) of several feet and the total normal force (N).
-
-    ``wrenches_F`` (n, 6): the contact wrench on each foot, about its sole
-    origin Fo, in F. ``R_WF`` (n, 3, 3), ``p_WF`` (n, 3): the sole poses. The
-    wrenches are summed about Wo, and p_WZ is the point of the plane
-    z = h where the summed moment has no horizontal part; h is the mean sole
-    height weighted by the feet's normal forces. With both soles in one
-    horizontal plane this is the normal-force-weighted mean of the feet's
-    CoPs. Below ``min_normal_force`` total (in the air) the ZMP is undefined
-    and the midpoint of the soles is returned with the (small) total force.
-    """
-    w = np.asarray(wrenches_F, dtype=float)
-    R = np.asarray(R_WF, dtype=float)
-    p = np.asarray(p_WF, dtype=float)
-    f_W = np.einsum("kij,kj->ki", R, w[:, 3:])
-    tau_W = np.einsum("kij,kj->ki", R, w[:, :3]) + np.cross(p, f_W)
-    f, tau = f_W.sum(axis=0), tau_W.sum(axis=0)
-    if f[2] < min_normal_force:
-        return p.mean(axis=0), float(f[2])
-    weight = np.maximum(f_W[:, 2], 0.0)
-    h = float(weight @ p[:, 2] / weight.sum())
-    return np.array([(h * f[0] - tau[1]) / f[2], (tau[0] + h * f[1]) / f[2], h]), float(f[2])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -311,7 +256,70 @@ class FootSensorGeometry:
         p_SF = p_SPo + np.asarray(sole.p_LF)
         if abs(p_SF[0]) > 1e-12 or abs(p_SF[1]) > 1e-12 or p_SF[2] >= 0.0:
             raise ValueError(f"the {side} sole frame is not straight below its F/T sensor: p_SF={p_SF}")
-        return cls(float(-p_SF[2]), float(plate.mass), tuple(p_SPo + np.asarray(plate.p_LS)))
+        p_SPcm = p_SPo + np.asarray(plate.p_LS)
+        return cls(float(-p_SF[2]), float(plate.mass), tuple(float(c) for c in p_SPcm))
+
+
+def measured_zmp(
+    readings_S,
+    R_WF,
+    p_WF,
+    feet,
+    min_normal_force: float = MIN_NORMAL_FORCE_N,
+) -> tuple[np.ndarray, float, list[float]]:
+    """The ZMP p_WZ (m), the total normal force (N) and each foot's normal
+    force (N, along its sole normal) from the feet's F/T readings.
+
+    ``readings_S`` (n, 6): each foot sensor's [τ; f] about So, in S.
+    ``R_WF`` (n, 3, 3), ``p_WF`` (n, 3): the sole poses (the controllers'
+    belief). ``feet``: n :class:`FootSensorGeometry`. For each foot:
+
+    1. the sensor carries the plate below it, so the ground's wrench on the
+       foot is the reading minus the plate's weight (S is parallel to F);
+    2. shifted to the sole origin Fo, d below So: τ_F = τ_S + p_FS × f;
+    3. in world about Wo: f_W = R_WF f, τ_W = R_WF τ_F + p_WF × f_W.
+
+    The summed wrench has no horizontal moment about the point p_WZ of the
+    plane z = h, with h the sole height weighted by the feet's normal forces;
+    with both soles in one horizontal plane, p_WZ is the force-weighted mean
+    of the feet's CoPs. Below ``min_normal_force`` in total (in the air) the
+    ZMP is undefined and the midpoint of the soles is returned. The math is
+    on plain floats because numpy costs microseconds per call on 3-vectors.
+    """
+    readings = np.asarray(readings_S, dtype=float).reshape(-1, 6).tolist()
+    rotations = np.asarray(R_WF, dtype=float).reshape(-1, 3, 3).tolist()
+    positions = np.asarray(p_WF, dtype=float).reshape(-1, 3).tolist()
+    if not len(readings) == len(rotations) == len(positions) == len(feet):
+        raise ValueError("measured_zmp needs one reading, one pose and one geometry per foot")
+    f_x = f_y = f_z = tau_x = tau_y = 0.0
+    weight = weighted_height = 0.0
+    normals = []
+    for (t0, t1, t2, f0, f1, f2), R, (p0, p1, p2), foot in zip(readings, rotations, positions, feet):
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+        # 1. The plate's weight in S: R_SW (0, 0, -m g) = -m g (z row of R_WF).
+        mg = foot.plate_mass * GRAVITY
+        g0, g1, g2 = -mg * r20, -mg * r21, -mg * r22
+        c0, c1, c2 = foot.p_SPcm
+        f0, f1, f2 = f0 - g0, f1 - g1, f2 - g2
+        t0, t1, t2 = t0 - (c1 * g2 - c2 * g1), t1 - (c2 * g0 - c0 * g2), t2 - (c0 * g1 - c1 * g0)
+        normals.append(f2)
+        # 2. About Fo: p_FS × f = (-d f_y, d f_x, 0).
+        d = foot.sensor_height
+        t0, t1 = t0 - d * f1, t1 + d * f0
+        # 3. Rotated to world, moment about Wo.
+        F0 = r00 * f0 + r01 * f1 + r02 * f2
+        F1 = r10 * f0 + r11 * f1 + r12 * f2
+        F2 = r20 * f0 + r21 * f1 + r22 * f2
+        tau_x += r00 * t0 + r01 * t1 + r02 * t2 + p1 * F2 - p2 * F1
+        tau_y += r10 * t0 + r11 * t1 + r12 * t2 + p2 * F0 - p0 * F2
+        f_x, f_y, f_z = f_x + F0, f_y + F1, f_z + F2
+        if F2 > 0.0:
+            weight += F2
+            weighted_height += F2 * p2
+    if f_z < min_normal_force:
+        return np.mean(positions, axis=0), f_z, normals
+    h = weighted_height / weight
+    return np.array([(h * f_x - tau_y) / f_z, (tau_x + h * f_y) / f_z, h]), f_z, normals
 
 
 # ---------------------------------------------------------------------------
@@ -421,7 +429,9 @@ class ForceTorqueSensors(LeafSystem):
             value_producer=ValueProducer(
                 allocate=AbstractValue.Make(np.zeros(A.shape[0])).Clone, calc=self._calc_wrenches
             ),
-            prerequisites_of_calc={self._forces.ticket(), self.time_ticket()},
+            # Noise makes the readings depend on the tick, hence on time.
+            prerequisites_of_calc={self._forces.ticket()}
+            | ({self.time_ticket()} if self._noise is not None else set()),
         )
         self.DeclareVectorOutputPort(
             "wrenches", A.shape[0], self._calc_all, prerequisites_of_calc={self._wrenches.ticket()}
@@ -477,10 +487,7 @@ class ZmpSensor(LeafSystem):
             raise ValueError(f"min_normal_force must be > 0 N, got {min_normal_force!r}")
         self._min_force = float(min_normal_force)
         self._footprints = foot_input == "footprints"
-        geometry = [FootSensorGeometry.from_spec(s) for s in spec.SIDES]
-        self._height = np.array([g.sensor_height for g in geometry])
-        self._mass = np.array([g.plate_mass for g in geometry])
-        self._p_SPcm = np.array([g.p_SPcm for g in geometry])
+        self._geometry = tuple(FootSensorGeometry.from_spec(s) for s in spec.SIDES)
 
         self._ft = [self.DeclareVectorInputPort(f"{s}_foot_ft", 6) for s in spec.SIDES]
         if self._footprints:
@@ -509,23 +516,20 @@ class ZmpSensor(LeafSystem):
         """R_WF (2, 3, 3) and p_WF (2, 3) of the soles, from the input."""
         v = self._feet.Eval(context)
         if self._footprints:
-            x, y, yaw = v.reshape(2, 3).T
-            c, s = np.cos(yaw), np.sin(yaw)
-            R = np.zeros((2, 3, 3))
-            R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
-            return R, np.stack([x, y, np.zeros(2)], axis=1)
+            R, p = [], []
+            for x, y, yaw in v.reshape(2, 3).tolist():
+                c, s = math.cos(yaw), math.sin(yaw)
+                R.append(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
+                p.append((x, y, 0.0))
+            return np.array(R), np.array(p)
         poses = v.reshape(2, 12)
         return poses[:, :9].reshape(2, 3, 3), poses[:, 9:]
 
     def _calc(self, context, value):
         R_WF, p_WF = self.foot_poses(context)
-        wrenches = np.empty((2, 6))
-        for i, port in enumerate(self._ft):
-            # S is parallel to F, so R_WS = R_WF.
-            ground_S = remove_outboard_weight(port.Eval(context), self._mass[i], self._p_SPcm[i], R_WF[i])
-            wrenches[i] = wrench_about_sole(ground_S, self._height[i])
-        p_WZ, f_total = combined_zmp(wrenches, R_WF, p_WF, self._min_force)
-        value.set_value(np.concatenate([p_WZ, [f_total], wrenches[:, 5]]))
+        readings = [port.Eval(context) for port in self._ft]
+        p_WZ, f_total, normals = measured_zmp(readings, R_WF, p_WF, self._geometry, self._min_force)
+        value.set_value(np.array([*p_WZ.tolist(), f_total, *normals]))
 
 
 def _check_period(period_s) -> float:
