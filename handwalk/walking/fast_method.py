@@ -248,6 +248,12 @@ def nominal_com_height() -> float:
     return float(c[0, 2])
 
 
+def lipm_height(gait_params: GaitParams) -> float:
+    """LIPM height for a gait (m): the nominal posture's CoM height above
+    the torso, added to the gait's torso height."""
+    return gait_params.torso_height + nominal_com_height() - robot.NOMINAL_TORSO_HEIGHT
+
+
 def p_com(wb, R, p) -> np.ndarray:
     """Whole-body CoM ``(N, 3)`` from body poses (time last)."""
     s = wb._com
@@ -586,7 +592,7 @@ def generate(
     targets = targets_for(plan, hands, t)
 
     # Initial trajectory: LIPM from the previous LIPM state, plus the old offset.
-    height = params.lipm_height or nominal_com_height()
+    height = params.lipm_height or lipm_height(plan.params)
     x0 = np.concatenate([previous.com_lipm[k0], previous.comd_lipm[k0]])
     c, cd = lipm_zmp_planner(t, knot_t, knot_p, x0, height, params.lipm_R)
     xy = c.copy()
