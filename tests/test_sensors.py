@@ -177,6 +177,30 @@ def test_bad_noise_is_rejected_with_the_field_named():
 # ---------------------------------------------------------------------------
 
 
+def test_encoders_and_imu_read_the_plant_state():
+    """Without noise, the encoders read the actuated joints' q and v in
+    actuator order, and the IMU reads the quaternion of R_WI and w_WI_I (the
+    torso's angular velocity in I) for a tilted, spinning torso."""
+    diagram, context, robot, sensors = _standing()
+    plant, index = robot.plant, robot.index
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    rng = np.random.default_rng(5)
+    X_WT = RigidTransform(RollPitchYaw(0.3, -0.2, 1.1), [0.1, -0.2, 0.7])
+    q = index.positions(X_WT, robot_model.nominal_joint_angles() + rng.uniform(-0.1, 0.1, 30))
+    v = rng.uniform(-1.0, 1.0, plant.num_velocities())
+    plant.SetPositions(plant_context, q)
+    plant.SetVelocities(plant_context, v)
+    np.testing.assert_array_equal(_read(sensors.joint_positions, context), q[index.q_joint])
+    np.testing.assert_array_equal(_read(sensors.joint_velocities, context), v[index.v_joint])
+    X_WI = plant.CalcRelativeTransform(plant_context, plant.world_frame(), plant.GetFrameByName("imu"))
+    q_WI = _read(sensors.imu_orientation, context)
+    np.testing.assert_allclose(q_WI * np.sign(q_WI[0]), X_WI.rotation().ToQuaternion().wxyz(), atol=1e-12)
+    w_WT_W = plant.EvalBodySpatialVelocityInWorld(plant_context, plant.GetBodyByName("torso")).rotational()
+    np.testing.assert_allclose(
+        _read(sensors.imu_angular_velocity, context), X_WI.rotation().inverse() @ w_WT_W, atol=1e-12
+    )
+
+
 def test_wrist_sensor_reads_a_known_hand_wrench_within_one_percent():
     """Robot standing under implicit PD. After taring (the reading without the
     external wrench), a wrench applied at the right hand's TCP with

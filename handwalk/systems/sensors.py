@@ -40,6 +40,17 @@ reproducible from any Context, whatever the order in which the systems were
 built, with no seeding step; Drake's RandomSource would need
 ``SetRandomContext`` on every new Context, and its default seeds depend on how
 many sources the process has constructed.
+
+Cost (``python examples/bench_sensors.py``, 2-core VM, standing robot)
+-----------------------------------------------------------------------
+Encoders and IMU are Drake C++ blocks (MatrixGain selectors, Gyroscope) and
+cost next to nothing. The F/T must read the plant's reaction forces, an
+abstract list that pydrake converts to Python (~15 µs for the 40 joints), so
+F/T and ZMP are Python LeafSystems that compute lazily, once per tick, into
+cache entries shared by their output ports. Reading every port every tick
+adds about 160-230 µs to a 280-370 µs plant step (RTF 3.6 → 2.3 in the best
+run); reading the ZMP and the foot forces right after a step costs ~80 µs,
+the wrist F/T ~50 µs, the encoders ~12 µs. Noise adds ~60 µs.
 """
 
 from __future__ import annotations
