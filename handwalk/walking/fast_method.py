@@ -612,6 +612,14 @@ def generate(
     q, info = solve_whole_body(p_WT, targets, q0, params.arm_ik)
 
     p_WT, q, res, errs_max, errs_rms, hand_error = iterate_zmp(p_WT, q, targets, p_des, params, hold_initial_velocity=True)
+    # The arm IK's null-space term moves the redundant arms by a few µrad at
+    # every solve; fade that difference out over 0.2 s so that the joint
+    # angles too start exactly where the previous reference is. The
+    # difference is self-motion, which leaves the hands where they are.
+    fade = 1.0 - gait.smoothstep((t - t_s) / 0.2)
+    for s in SIDES:
+        cols = robot.ARM[s]
+        q[:, cols] += fade[:, None] * (previous.q[k0, cols] - q[0, cols])
     ref = WalkingReference(
         t0=t_s,
         dt=dt,

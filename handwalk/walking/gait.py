@@ -184,6 +184,14 @@ class StepPlan:
                 raise ValueError(f"steps[{k}] has no swing time ({f.t_lift} to {f.t_touchdown})")
             last = f.t_touchdown
 
+    # Immutable: copies are the object itself (Drake clones abstract state
+    # and input values with deepcopy).
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
     def foot(self, side: str) -> Footprint:
         _check_side(side)
         return self.left if side == "l" else self.right
@@ -392,18 +400,18 @@ def walking_frame(plan: StepPlan, t, dt: float = 0.005) -> tuple[np.ndarray, np.
     """
     t = np.atleast_1d(np.asarray(t, dtype=float))
     T = plan.params.period
-    n_half = max(1, int(round(0.5 * T / dt)))
-    grid = np.arange(t.min() - n_half * dt, t.max() + (n_half + 1.5) * dt, dt)
+    # A window of exactly one period, n samples, so that the stop-and-go of
+    # the feet averages out completely in steady walking.
+    n = max(2, int(round(T / dt)))
+    grid = np.arange(t.min() - (n + 1) * dt, t.max() + (n + 2) * dt, dt)
     p_l, yaw_l, _ = foot_trajectory(plan, "l", grid)
     p_r, yaw_r, _ = foot_trajectory(plan, "r", grid)
     mean = np.column_stack(
         [0.5 * (p_l[:, 0] + p_r[:, 0]), 0.5 * (p_l[:, 1] + p_r[:, 1]), yaw_l + 0.5 * wrap_angle(yaw_r - yaw_l)]
     )
     mean[:, 2] = np.unwrap(mean[:, 2])
-    # Centred moving average of width 2 n_half + 1 samples.
-    width = 2 * n_half + 1
     c = np.cumsum(np.vstack([np.zeros((1, 3)), mean]), axis=0)
-    avg = (c[width:] - c[:-width]) / width
-    centres = grid[n_half : n_half + len(avg)]
+    avg = (c[n:] - c[:-n]) / n
+    centres = grid[: len(avg)] + 0.5 * (n - 1) * dt
     out = np.column_stack([np.interp(t, centres, avg[:, i]) for i in range(3)])
     return out[:, :2], out[:, 2]

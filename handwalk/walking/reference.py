@@ -290,7 +290,9 @@ class WalkingReference:
             if x >= N - 1:
                 row[_LAYOUT["v_WT"]] = 0.0
                 row[_LAYOUT["v"]] = 0.0
-        i = bisect.bisect_right(self._phase_list, t) - 1
+        # Phase changes within 1 ns count as reached (step times are sums of
+        # floats and fall on control ticks).
+        i = bisect.bisect_right(self._phase_list, t + 1e-9) - 1
         if i < 0:
             i = 0
         return ReferenceSample(t, row, self._phase_values_list[i], self._phase_steps_list[i], _LAYOUT)

@@ -1,0 +1,227 @@
+"""The walking pattern generator and the footstep-list plan source.
+
+:class:`WalkingPatternGenerator` wraps :func:`handwalk.walking.fast_method.generate`:
+it regenerates the whole-body reference in the same tick that a new step
+plan arrives, and does nothing otherwise. Its periodic unrestricted update
+runs at the control rate only to notice a new plan (a comparison of one
+object); the reference, the last plan seen and the generation log all live in
+abstract state.
+
+:class:`FootstepListSource` stands in for the torso transition planner: it
+emits, at the start of every step of a fixed footstep list, the plan of that
+step and the next ones.
+"""
+
+from __future__ import annotations
+
+import bisect
+import dataclasses
+import time
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, unpack_hand
+from handwalk.walking import fast_method as fm
+from handwalk.walking.gait import SIDES, StepPlan
+from handwalk.walking.reference import WalkingReference
+
+#: Rate at which the generator looks for a new plan (s): the control period.
+CHECK_PERIOD_S = 1e-3
+
+
+@dataclasses.dataclass(frozen=True)
+class GenerationLog:
+    """Every generation so far: wall time (ms), start time of its window (s),
+    corrections applied, final largest ZMP error in the window (m); and
+    failures (message per failed plan). Immutable, so it copies as itself."""
+
+    wall_ms: tuple[float, ...] = ()
+    window_start_s: tuple[float, ...] = ()
+    iterations: tuple[int, ...] = ()
+    zmp_error_max: tuple[float, ...] = ()
+    failures: tuple[str, ...] = ()
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
+    @property
+    def count(self) -> int:
+        return len(self.wall_ms)
+
+    def appended(self, wall_ms: float, window_start_s: float, iterations: int, zmp_error_max: float) -> "GenerationLog":
+        return dataclasses.replace(
+            self,
+            wall_ms=self.wall_ms + (wall_ms,),
+            window_start_s=self.window_start_s + (window_start_s,),
+            iterations=self.iterations + (iterations,),
+            zmp_error_max=self.zmp_error_max + (zmp_error_max,),
+        )
+
+    def failed(self, message: str) -> "GenerationLog":
+        return dataclasses.replace(self, failures=self.failures + (message,))
+
+    def stats_ms(self) -> dict:
+        """``pattern_generation_ms`` for metrics.json: median, max, count."""
+        if not self.wall_ms:
+            return {"median": 0.0, "max": 0.0, "count": 0}
+        w = np.array(self.wall_ms)
+        return {"median": float(np.median(w)), "max": float(w.max()), "count": int(w.size)}
+
+
+def _hands_from_vector(v: np.ndarray) -> fm.ConstantHands:
+    R, p = zip(*(unpack_hand(np.asarray(v, dtype=float), s) for s in SIDES))
+    return fm.ConstantHands(np.array(R), np.array(p))
+
+
+class WalkingPatternGenerator(LeafSystem):
+    """Event-triggered fast ZMP pattern generation (paper Sec. 3).
+
+    Input ``step_plan`` (abstract): a :class:`StepPlan`; a new value is a new
+        plan. None (or an unconnected port) means no plan yet.
+    Input ``desired_hand_poses`` (24-vector, :mod:`hand_pose_vector`): both
+        hands' desired world poses now, predicted constant over the horizon.
+    Output ``reference`` (abstract): the current :class:`WalkingReference`.
+    Output ``generation_log`` (abstract): the :class:`GenerationLog`.
+
+    State (abstract): the reference, the last plan acted on, the log.
+    Before the first plan the reference stands on ``left``/``right`` with the
+    hands at ``initial_hand_poses``.
+    """
+
+    def __init__(
+        self,
+        left,
+        right,
+        initial_hand_poses: np.ndarray,
+        gait_params=None,
+        params: fm.FastMethodParams = fm.FastMethodParams(),
+        check_period: float = CHECK_PERIOD_S,
+    ):
+        super().__init__()
+        self.set_name("pattern_generator")
+        v = np.asarray(initial_hand_poses, dtype=float)
+        if v.shape != (HAND_COMMAND_SIZE,):
+            raise ValueError(f"initial_hand_poses must be a {HAND_COMMAND_SIZE}-vector, got shape {v.shape}")
+        if not check_period > 0.0:
+            raise ValueError(f"check_period must be positive, got {check_period}")
+        kwargs = {} if gait_params is None else {"gait_params": gait_params}
+        standing = fm.standing_reference(left, right, _hands_from_vector(v), 0.0, params=params, **kwargs)
+        self._params = params
+        self._reference_index = self.DeclareAbstractState(Value[object](standing))
+        self._plan_index = self.DeclareAbstractState(Value[object](None))
+        self._log_index = self.DeclareAbstractState(Value[object](GenerationLog()))
+        self._plan_port = self.DeclareAbstractInputPort("step_plan", Value[object](None))
+        self._hands_port = self.DeclareVectorInputPort("desired_hand_poses", HAND_COMMAND_SIZE)
+        self.DeclareAbstractOutputPort(
+            "reference",
+            lambda: Value[object](standing),
+            self._calc_reference,
+            prerequisites_of_calc={self.abstract_state_ticket(self._reference_index)},
+        )
+        self.DeclareAbstractOutputPort(
+            "generation_log",
+            lambda: Value[object](GenerationLog()),
+            self._calc_log,
+            prerequisites_of_calc={self.abstract_state_ticket(self._log_index)},
+        )
+        self.DeclarePeriodicUnrestrictedUpdateEvent(check_period, 0.0, self._update)
+
+    def step_plan_input(self):
+        return self._plan_port
+
+    def desired_hand_poses_input(self):
+        return self._hands_port
+
+    def reference_output(self):
+        return self.GetOutputPort("reference")
+
+    def generation_log_output(self):
+        return self.GetOutputPort("generation_log")
+
+    def _update(self, context, state):
+        plan = self._plan_port.Eval(context) if self._plan_port.HasValue(context) else None
+        last = context.get_abstract_state(self._plan_index).get_value()
+        if plan is None or plan is last or plan == last:
+            return EventStatus.DidNothing()
+        if not isinstance(plan, StepPlan):
+            raise ValueError(f"step_plan must carry a StepPlan, got {type(plan).__name__}")
+        previous = context.get_abstract_state(self._reference_index).get_value()
+        log = context.get_abstract_state(self._log_index).get_value()
+        hands = _hands_from_vector(self._hands_port.Eval(context))
+        wall0 = time.perf_counter()
+        try:
+            reference, report = fm.generate(plan, hands, previous, context.get_time(), self._params)
+        except (fm.GenerationError, ValueError) as err:
+            # Keep the current reference (it ends standing) and record why.
+            state.get_mutable_abstract_state(self._plan_index).set_value(plan)
+            state.get_mutable_abstract_state(self._log_index).set_value(log.failed(str(err)))
+            return EventStatus.Succeeded()
+        wall_ms = (time.perf_counter() - wall0) * 1e3
+        state.get_mutable_abstract_state(self._reference_index).set_value(reference)
+        state.get_mutable_abstract_state(self._plan_index).set_value(plan)
+        state.get_mutable_abstract_state(self._log_index).set_value(
+            log.appended(wall_ms, reference.t0, report.iterations, min(report.zmp_error_max))
+        )
+        return EventStatus.Succeeded()
+
+    def _calc_reference(self, context, output):
+        output.set_value(context.get_abstract_state(self._reference_index).get_value())
+
+    def _calc_log(self, context, output):
+        output.set_value(context.get_abstract_state(self._log_index).get_value())
+
+    def reference(self, context) -> WalkingReference:
+        """The reference held in ``context`` (this system's context)."""
+        return context.get_abstract_state(self._reference_index).get_value()
+
+    def log(self, context) -> GenerationLog:
+        return context.get_abstract_state(self._log_index).get_value()
+
+
+class FootstepListSource(LeafSystem):
+    """Feeds a fixed footstep list to the generator, one plan per step.
+
+    ``walk`` holds the whole footstep list with its timing. From time 0 the
+    output is the plan of the first ``preview_steps`` steps; from the start
+    of step k (the touchdown of step k − 1) it is the plan of steps
+    k..k+preview_steps−1, starting from the feet as they stand then. The
+    plans are built once here; the output only selects one by time, so the
+    generator sees a new plan in the very tick a step starts.
+
+    Output ``step_plan`` (abstract): the current :class:`StepPlan`.
+    """
+
+    def __init__(self, walk: StepPlan, preview_steps: int = 3):
+        super().__init__()
+        self.set_name("footstep_list")
+        if not isinstance(walk, StepPlan):
+            raise ValueError(f"walk must be a StepPlan, got {type(walk).__name__}")
+        if not (isinstance(preview_steps, int) and preview_steps >= 2):
+            raise ValueError(f"preview_steps must be an int >= 2 (a preview of at least 2 steps), got {preview_steps!r}")
+        feet = {"l": walk.left, "r": walk.right}
+        self._times: list[float] = []
+        self._plans: list[StepPlan] = []
+        for k, f in enumerate(walk.steps):
+            t_start = walk.t_start if k == 0 else walk.steps[k - 1].t_touchdown
+            self._times.append(-np.inf if k == 0 else t_start)
+            steps = walk.steps[k : k + preview_steps]
+            self._plans.append(StepPlan(t_start, feet["l"], feet["r"], steps, walk.params, walk.step_index + k))
+            feet[f.side] = f
+        if not self._plans:
+            self._times.append(-np.inf)
+            self._plans.append(StepPlan(walk.t_start, walk.left, walk.right, (), walk.params, walk.step_index))
+        self.DeclareAbstractOutputPort("step_plan", lambda: Value[object](self._plans[0]), self._calc)
+
+    @property
+    def plans(self) -> tuple[StepPlan, ...]:
+        return tuple(self._plans)
+
+    def _calc(self, context, output):
+        # Times are compared with a 1 µs margin: step starts fall on ticks.
+        i = bisect.bisect_right(self._times, context.get_time() + 1e-6) - 1
+        output.set_value(self._plans[max(i, 0)])

@@ -1,0 +1,118 @@
+"""Tests of the fast generation method (Sec. 3) on the bench plan."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from handwalk.kinematics import chain
+from handwalk.model import robot
+from handwalk.walking import bench
+from handwalk.walking import fast_method as fm
+from handwalk.walking.gait import SIDES
+from handwalk.walking.preview_control import preview_control
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return bench.bench_walk()
+
+
+@pytest.fixture(scope="module")
+def online(walk):
+    """The bench plan generated online, step by step (about 1 s)."""
+    refs, reports, stand, hands = bench.run_fast_method_online(walk)
+    return refs, reports, stand, hands
+
+
+def test_zmp_error_falls_with_each_iteration(walk, online):
+    """On the bench plan, generated at once from standing, the largest
+    multibody-ZMP error falls with each of the first four Eq. 5 corrections,
+    from the LIPM's ~50 mm to under 1 mm."""
+    _, _, stand, hands = online
+    ref, rep = fm.generate(walk, hands, stand, 0.0, fm.FastMethodParams(max_iterations=4, tolerance=1e-6))
+    e = np.array(rep.zmp_error_max)
+    assert e.size == 5
+    assert np.all(np.diff(e) < 0.0), e
+    assert e[0] > 0.03 and e[-1] < 1e-3
+
+
+def test_online_pattern_follows_the_desired_zmp(online):
+    """The stitched online pattern (each step from its own regeneration with
+    a 3-step preview) has a multibody ZMP within 2 mm of the desired ZMP."""
+    refs, _, _, _ = online
+    traj = bench.stitch(refs)
+    _, emax, erms = bench.zmp_errors(traj["t"], traj["p_WT"], traj["yaw_T"], traj["q"], traj["p_des"])
+    assert emax < 2e-3 and erms < 0.5e-3, (emax, erms)
+
+
+def test_reference_is_continuous_across_regenerations(online):
+    """Each regeneration starts on a sample of the previous reference with
+    the same torso position and (first-interval) velocity, and the same
+    joint angles."""
+    refs, _, _, _ = online
+    for a, b in zip(refs[:-1], refs[1:]):
+        k = a.index_at(b.t0)
+        assert a.t0 + k * a.dt == pytest.approx(b.t0)
+        np.testing.assert_allclose(b.p_WT[0], a.p_WT[k], atol=1e-12)
+        np.testing.assert_allclose((b.p_WT[1] - b.p_WT[0]) / b.dt, (a.p_WT[k + 1] - a.p_WT[k]) / a.dt, atol=1e-4)
+        np.testing.assert_allclose(b.v_WT[0], a.v_WT[k], atol=1e-12)
+        np.testing.assert_allclose(b.q[0], a.q[k], atol=1e-9)
+
+
+def test_feet_and_hands_at_their_commanded_poses(online):
+    """Forward kinematics of the generated joint angles puts every sole and
+    every hand TCP at its commanded world pose within 0.1 mm (and 1e-3 rad)."""
+    refs, _, _, _ = online
+    for ref in refs:
+        R_WT, p_WT = ref.R_WT, ref.p_WT
+        for k, s in enumerate(SIDES):
+            R_TF, p_TF = chain.leg_chain(s).forward(ref.q[:, robot.LEG[s]])
+            p_WF = p_WT + np.einsum("nij,nj->ni", R_WT, p_TF)
+            assert np.abs(p_WF - ref.p_WF[k]).max() < 1e-4
+            yaw = np.arctan2((R_WT @ R_TF)[:, 1, 0], (R_WT @ R_TF)[:, 0, 0])
+            assert np.abs(np.angle(np.exp(1j * (yaw - ref.yaw_F[k])))).max() < 1e-3
+            R_TH, p_TH = chain.arm_chain(s).forward(ref.q[:, robot.ARM[s]])
+            p_WH = p_WT + np.einsum("nij,nj->ni", R_WT, p_TH)
+            assert np.abs(p_WH - ref.p_WH[k]).max() < 1e-4
+            dR = np.einsum("nij,nkj->nik", R_WT @ R_TH, ref.R_WH[k])
+            assert np.arccos(np.clip((np.trace(dR, axis1=1, axis2=2) - 1) / 2, -1, 1)).max() < 1e-3
+
+
+def test_joint_angles_within_limits(online):
+    """Every joint angle of every generated reference is inside its limits."""
+    refs, _, _, _ = online
+    lo, hi = robot.joint_limits()
+    for ref in refs:
+        assert np.all(ref.q >= lo - 1e-9) and np.all(ref.q <= hi + 1e-9)
+
+
+def test_lipm_methods_miss_by_centimetres(walk, online):
+    """The LIPM plans (ZmpPlanner, preview control) track their own cart-table
+    ZMP, yet their whole-body multibody ZMP misses by centimetres: the
+    reason for the Sec. 3 correction."""
+    refs, _, stand, hands = online
+    traj = bench.stitch(refs)
+    t = traj["t"]
+    height = fm.lipm_height(walk.params)
+    c, _, p_cart = preview_control(traj["p_des"], height, stand.com_lipm[0])
+    assert np.abs(p_cart - traj["p_des"]).max() < 0.01
+    p_WT, targets, q, _ = bench._lipm_whole_body(walk, stand, hands, c, t)
+    _, emax, _ = bench.zmp_errors(t, p_WT, targets.yaw_T, q, traj["p_des"])
+    assert emax > 0.02
+
+
+def test_reference_sampling(online):
+    """sample(t) returns the stored samples on the grid, blends linearly in
+    between, and holds the last sample (at rest) after the end."""
+    ref = online[0][3]
+    k = 57
+    s = ref.sample(ref.t0 + k * ref.dt)
+    np.testing.assert_allclose(s.p_WT, ref.p_WT[k], atol=1e-12)
+    np.testing.assert_allclose(s.q, ref.q[k], atol=1e-12)
+    np.testing.assert_allclose(s.R_WH, ref.R_WH[:, k], atol=1e-9)
+    h = ref.sample(ref.t0 + (k + 0.25) * ref.dt)
+    np.testing.assert_allclose(h.p_WT, 0.75 * ref.p_WT[k] + 0.25 * ref.p_WT[k + 1], atol=1e-12)
+    end = ref.sample(ref.t_end + 1.0)
+    np.testing.assert_allclose(end.p_WT, ref.p_WT[-1])
+    assert np.all(end.v == 0.0)

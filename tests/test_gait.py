@@ -1,0 +1,114 @@
+"""Tests of the gait primitives: footprints, timing, desired ZMP, swing feet."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from handwalk.walking import gait
+from handwalk.walking.gait import Footprint, GaitParams, Phase, StepPlan, plan_steps, standing_footprint
+
+DT = 0.005
+
+
+def _walk(n=4, params=GaitParams()):
+    left = standing_footprint("l", 0.0, 0.09, 0.0)
+    right = standing_footprint("r", 0.0, -0.09, 0.0)
+    targets = []
+    side = "r"
+    for k in range(n):
+        y = -0.09 if side == "r" else 0.09
+        targets.append((side, 0.2 * (k + 1), y, 0.1 * (k + 1)))
+        side = "l" if side == "r" else "r"
+    return plan_steps(1.0, left, right, targets, params)
+
+
+def test_step_timing():
+    """Step k starts at t_start + k·period; its swing fills the part of the
+    period after the double support (ratio × period)."""
+    p = GaitParams(period=0.8, double_support_ratio=0.25)
+    walk = _walk(3, p)
+    for k, f in enumerate(walk.steps):
+        assert f.t_lift == pytest.approx(1.0 + 0.8 * k + 0.2)
+        assert f.t_touchdown == pytest.approx(1.0 + 0.8 * (k + 1))
+    assert walk.t_end == pytest.approx(walk.t_last_touchdown + 0.2 + p.final_stand)
+
+
+def test_swing_is_smooth_with_clearance():
+    """The swing foot leaves and lands with zero velocity, stays put outside
+    its swing, and reaches the clearance height at mid-swing."""
+    walk = _walk()
+    f = walk.steps[0]  # the right foot
+    t = np.arange(0.0, walk.t_end, DT / 10)
+    p, yaw, _ = gait.foot_trajectory(walk, "r", t)
+    v = np.gradient(p, t, axis=0)
+    for tc in (f.t_lift, f.t_touchdown):
+        k = np.argmin(np.abs(t - tc))
+        assert np.abs(v[k]).max() < 1e-6
+    before = t < f.t_lift
+    np.testing.assert_allclose(p[before], [[0.0, -0.09, 0.0]] * before.sum(), atol=1e-12)
+    mid = np.argmin(np.abs(t - 0.5 * (f.t_lift + f.t_touchdown)))
+    assert p[mid, 2] == pytest.approx(walk.params.clearance)
+    at = np.argmin(np.abs(t - f.t_touchdown))
+    np.testing.assert_allclose(p[at], f.p_W, atol=1e-12)
+    assert yaw[at] == pytest.approx(f.yaw)
+
+
+def test_desired_zmp_inside_support_foot():
+    """During single support the desired ZMP is the support foot's ZMP
+    point; it moves continuously in double support and ends in the middle
+    of the final feet."""
+    walk = _walk()
+    t = np.arange(0.0, walk.t_end, DT)
+    zmp = gait.desired_zmp(walk, t)
+    phase, _ = gait.support_phase(walk, t)
+    feet = {"l": walk.left, "r": walk.right}
+    for f in walk.steps:
+        support = feet["r" if f.side == "l" else "l"]
+        single = (t > f.t_lift) & (t < f.t_touchdown)
+        np.testing.assert_allclose(zmp[single], np.broadcast_to(support.zmp_point(walk.params), (single.sum(), 2)))
+        assert np.all(phase[single] == (Phase.RIGHT if f.side == "l" else Phase.LEFT))
+        feet[f.side] = f
+    assert np.abs(np.diff(zmp, axis=0)).max() < 0.3 * DT / walk.params.double_support * 2.0
+    l, r = walk.final_footprints()
+    np.testing.assert_allclose(zmp[-1], 0.5 * (l.zmp_point(walk.params) + r.zmp_point(walk.params)))
+
+
+def test_torso_yaw_between_the_feet():
+    """The torso heading is the mean of the two soles' headings."""
+    walk = _walk()
+    t = np.linspace(0.0, walk.t_end, 500)
+    z, yaw = gait.torso_height_yaw(walk, t)
+    _, yl, _ = gait.foot_trajectory(walk, "l", t)
+    _, yr, _ = gait.foot_trajectory(walk, "r", t)
+    np.testing.assert_allclose(yaw, 0.5 * (yl + yr), atol=1e-12)
+    np.testing.assert_allclose(z, walk.params.torso_height)
+
+
+def test_walking_frame_moves_steadily():
+    """In steady walking the walking frame advances at a constant speed of
+    one step length per period."""
+    walk = _walk(8)
+    walk = plan_steps(1.0, walk.left, walk.right, [(f.side, f.x, f.y, 0.0) for f in walk.steps])
+    t = np.arange(3.0, 6.0, DT)
+    p, _ = gait.walking_frame(walk, t)
+    v = np.diff(p[:, 0]) / DT
+    np.testing.assert_allclose(v, 0.2 / walk.params.period, rtol=1e-6)
+
+
+def test_bad_arguments_raise():
+    """Bad sides, timing or parameters raise ValueError."""
+    with pytest.raises(ValueError):
+        Footprint("x", 0, 0, 0, 0, 0)
+    with pytest.raises(ValueError):
+        Footprint("l", 0, 0, 0, 1.0, 0.5)
+    with pytest.raises(ValueError):
+        GaitParams(double_support_ratio=1.5)
+    left, right = standing_footprint("l", 0, 0.09, 0), standing_footprint("r", 0, -0.09, 0)
+    with pytest.raises(ValueError):
+        StepPlan(1.0, right, left, ())
+    with pytest.raises(ValueError):
+        StepPlan(1.0, left, right, (Footprint("r", 0.2, -0.09, 0.0, 0.5, 0.9),))
+    assert math.isclose(float(gait.wrap_angle(3 * math.pi)), math.pi)

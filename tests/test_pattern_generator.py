@@ -1,0 +1,97 @@
+"""Tests of the WalkingPatternGenerator LeafSystem and its plan source."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from handwalk.systems.hand_pose_vector import pack_hands
+from handwalk.systems.pattern_generator import FootstepListSource, WalkingPatternGenerator
+from handwalk.walking.bench import bench_hand_offsets
+from handwalk.walking.gait import plan_steps, standing_footprint
+
+
+def _short_walk():
+    """Short steps that keep constant hands within reach."""
+    left, right = standing_footprint("l", 0.0, 0.09, 0.0), standing_footprint("r", 0.0, -0.09, 0.0)
+    targets = [("r", 0.05, -0.09, 0.0), ("l", 0.1, 0.09, 0.0), ("r", 0.1, -0.09, 0.0), ("l", 0.1, 0.09, 0.0)]
+    return plan_steps(1.6, left, right, targets)
+
+
+@pytest.fixture(scope="module")
+def simulated():
+    walk = _short_walk()
+    R_BH, p_BH = bench_hand_offsets()
+    hands = pack_hands(R_BH[0], p_BH[0] + [0.05, 0, 0], R_BH[1], p_BH[1] + [0.05, 0, 0])
+    builder = DiagramBuilder()
+    source = builder.AddSystem(FootstepListSource(walk))
+    gen = builder.AddSystem(WalkingPatternGenerator(walk.left, walk.right, hands, walk.params))
+    command = builder.AddSystem(ConstantVectorSource(hands))
+    builder.Connect(source.get_output_port(), gen.step_plan_input())
+    builder.Connect(command.get_output_port(), gen.desired_hand_poses_input())
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    gctx = gen.GetMyContextFromRoot(ctx)
+    # Step tick by tick around every plan change and record the reference.
+    history = []
+    t = 0.0
+    while t < 4.2:
+        t = round(t + 1e-3, 9)
+        sim.AdvanceTo(t)
+        history.append((t, gen.reference(gctx)))
+    return walk, source, gen, gctx, history
+
+
+def test_regenerates_only_when_a_new_plan_arrives(simulated):
+    """The generator regenerates exactly once per plan, in the tick the plan
+    appears (t = 0, then each step start), and leaves its reference
+    untouched in every other tick."""
+    walk, source, gen, gctx, history = simulated
+    log = gen.log(gctx)
+    starts = [0.0] + [f.t_touchdown for f in walk.steps[:-1] if f.t_touchdown < 4.2]
+    assert log.count == len(starts) and not log.failures
+    np.testing.assert_allclose(log.window_start_s, starts, atol=1e-9)
+    # Drake handles the update due at time s when it leaves s, so the
+    # reference read after AdvanceTo(s) is the old one, after s + 1 ms the
+    # new one: it changes over [s, s + 1 ms) and in no other tick.
+    changes = [t for (t, a), (_, b) in zip(history[:-1], history[1:]) if a is not b]
+    np.testing.assert_allclose(changes, starts[1:], atol=1e-9)
+    stats = log.stats_ms()
+    assert stats["count"] == log.count and stats["max"] >= stats["median"] > 0.0
+
+
+def test_output_reference_is_continuous(simulated):
+    """At each regeneration time the new reference starts where the old one
+    was: torso position and velocity, joint angles, phase and step index."""
+    walk, source, gen, gctx, history = simulated
+    for (t, a), (_, b) in zip(history[:-1], history[1:]):
+        if a is b:
+            continue
+        sa, sb = a.sample(b.t0), b.sample(b.t0)
+        np.testing.assert_allclose(sb.p_WT, sa.p_WT, atol=1e-9)
+        np.testing.assert_allclose(sb.v_WT, sa.v_WT, atol=1e-9)
+        np.testing.assert_allclose(sb.q, sa.q, atol=1e-9)
+        assert sb.step_index == sa.step_index and sb.phase == sa.phase
+
+
+def test_reference_output_port(simulated):
+    """The reference port carries the state's reference, whose preview
+    covers the plan's steps and ends standing."""
+    walk, source, gen, gctx, history = simulated
+    ref = gen.reference_output().Eval(gctx)
+    assert ref is gen.reference(gctx)
+    assert ref.t_end == pytest.approx(ref.plan.t_end, abs=ref.dt)
+    assert len(source.plans[0].steps) == 3
+
+
+def test_bad_arguments_raise():
+    """Wrong hand-vector sizes or previews under 2 steps raise ValueError."""
+    walk = _short_walk()
+    with pytest.raises(ValueError):
+        WalkingPatternGenerator(walk.left, walk.right, np.zeros(5))
+    with pytest.raises(ValueError):
+        FootstepListSource(walk, preview_steps=1)
