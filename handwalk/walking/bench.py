@@ -219,7 +219,15 @@ def run_pattern_bench(out_dir) -> dict:
         va = (a.p_WT[min(k + 1, a.num_samples - 1)] - a.p_WT[k]) / a.dt
         vb = (b.p_WT[1] - b.p_WT[0]) / b.dt
         jumps_v.append(float(np.abs(vb - va).max()))
-    hand_err = float(np.abs(traj["p_WH"] - hands.poses(t)[1].swapaxes(0, 1)).max())
+    # Hands by forward kinematics of the generated arms, against the walk's
+    # desired hand trajectory.
+    _, p_WH_des = hands.poses(t)
+    R_WT = fm._rz(traj["yaw_T"])
+    hand_err = 0.0
+    for k, s in enumerate(gait.SIDES):
+        _, p_TH = chain.arm_chain(s).forward(traj["q"][:, robot.ARM[s]])
+        p_WH = traj["p_WT"] + np.einsum("nij,nj->ni", R_WT, p_TH)
+        hand_err = max(hand_err, float(np.linalg.norm(p_WH - p_WH_des[k], axis=1).max()))
 
     # (a) per iteration: the whole walk generated at once from standing.
     offline, offline_report = fm.generate(
