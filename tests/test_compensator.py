@@ -113,7 +113,7 @@ def test_unreachable_hand_engages_the_emergency_once_and_never_nans(mode):
 def test_torso_correction_saturates_at_its_bound():
     """A persistent ZMP error drives the torso offset to its bound and holds
     it there; the legs then place the torso exactly at reference + bound."""
-    gains = ComplianceGains(k_zmp=20.0, k_tilt=0.0, leak_time_s=5.0, limit_m=0.02)
+    gains = ComplianceGains(mass_ratio=1.5, damping_ratio=1.0, stiffness=0.5, k_tilt=0.0, limit_m=0.02)
     rig = Rig(CompensatorSettings(gains=gains))
     rig.fix("measured_zmp", rig.ref[REF.zmp] + np.array([0.05, -0.05]))
     rig.advance(1.0)

@@ -169,3 +169,17 @@ def test_bad_arguments_raise_value_error():
         solve_leg_ik("l", np.eye(4), np.zeros(3))
     with pytest.raises(ValueError, match="broadcast"):
         solve_leg_ik("l", np.zeros((4, 3, 3)), np.zeros((5, 3)))
+
+
+def test_float_leg_chain_matches_the_array_chain():
+    """The plain-float forward kinematics used at 1 kHz equals Chain.forward."""
+    from handwalk.kinematics.chain import leg_axis_chain, leg_chain
+
+    rng = np.random.default_rng(5)
+    for side in "lr":
+        for _ in range(20):
+            q = rng.uniform(-0.5, 0.5, 6)
+            R, p = leg_axis_chain(side).forward_one(q)
+            R2, p2 = leg_chain(side).forward(q)
+            np.testing.assert_allclose(R, R2, atol=1e-14)
+            np.testing.assert_allclose(p, p2, atol=1e-14)

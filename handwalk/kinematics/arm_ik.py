@@ -254,23 +254,15 @@ class _ArmModel:
 @functools.cache
 def _arm_model(side: str) -> _ArmModel:
     c = chain.arm_chain(side)
-    axis, sign = [], []
-    for name, a in zip(c.joints, c.axes):
-        i = int(np.argmax(np.abs(a)))
-        if not np.allclose(np.abs(a), np.eye(3)[i]):
-            raise ValueError(f"joint {name!r} does not turn about a coordinate axis")
-        axis.append(i)
-        sign.append(float(np.sign(a[i])))
-    if not np.allclose(c.R_tip, np.eye(3)):
-        raise ValueError(f"{c.tip!r} is not parallel to its link frame")
+    ac = chain.AxisChain.of(c)
     joints = [spec.JOINT_BY_NAME[name] for name in c.joints]
     lower = np.array([j.lower for j in joints])
     upper = np.array([j.upper for j in joints])
     return _ArmModel(
-        axis=tuple(axis),
-        axis_sign=tuple(sign),
-        offsets=tuple(tuple(map(float, o)) for o in c.offsets),
-        p_tip=tuple(map(float, c.p_tip)),
+        axis=ac.axis,
+        axis_sign=ac.axis_sign,
+        offsets=ac.offsets,
+        p_tip=ac.p_tip,
         lower=lower,
         upper=upper,
         middle=0.5 * (lower + upper),
@@ -284,46 +276,10 @@ def _arm_model(side: str) -> _ArmModel:
 
 
 def _forward(m: _ArmModel, s, c):
-    """Forward kinematics of the arm.
-
-    ``s`` and ``c`` hold sin θ_i and cos θ_i (s already times the axis sign),
-    each entry a float or an array of samples. Returns R_TH as nine entries
-    (row-major), p_TH as three, and every joint's axis and origin in T, for
-    :func:`_jacobian`. Turning about a coordinate axis only mixes two columns
-    of R, which is what makes this cheap.
-    """
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-    px = py = pz = 0.0
-    axes, origins = [], []
-    for i in range(7):
-        ox, oy, oz = m.offsets[i]
-        px = px + r00 * ox + r01 * oy + r02 * oz
-        py = py + r10 * ox + r11 * oy + r12 * oz
-        pz = pz + r20 * ox + r21 * oy + r22 * oz
-        si, ci, a, g = s[i], c[i], m.axis[i], m.axis_sign[i]
-        if a == 0:
-            r01, r02 = ci * r01 + si * r02, ci * r02 - si * r01
-            r11, r12 = ci * r11 + si * r12, ci * r12 - si * r11
-            r21, r22 = ci * r21 + si * r22, ci * r22 - si * r21
-            axes.append((g * r00, g * r10, g * r20))
-        elif a == 1:
-            r00, r02 = ci * r00 - si * r02, si * r00 + ci * r02
-            r10, r12 = ci * r10 - si * r12, si * r10 + ci * r12
-            r20, r22 = ci * r20 - si * r22, si * r20 + ci * r22
-            axes.append((g * r01, g * r11, g * r21))
-        else:
-            r00, r01 = ci * r00 + si * r01, ci * r01 - si * r00
-            r10, r11 = ci * r10 + si * r11, ci * r11 - si * r10
-            r20, r21 = ci * r20 + si * r21, ci * r21 - si * r20
-            axes.append((g * r02, g * r12, g * r22))
-        origins.append((px, py, pz))
-    ox, oy, oz = m.p_tip
-    tip = (
-        px + r00 * ox + r01 * oy + r02 * oz,
-        py + r10 * ox + r11 * oy + r12 * oz,
-        pz + r20 * ox + r21 * oy + r22 * oz,
-    )
-    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), tip, (axes, origins)
+    """Forward kinematics of the arm: :func:`chain.axis_chain_forward` on
+    this arm's axes (R_TH row-major, p_TH, and every joint's axis and origin
+    in T, for :func:`_jacobian`)."""
+    return chain.axis_chain_forward(m.axis, m.axis_sign, m.offsets, m.p_tip, s, c)
 
 
 def _jacobian(tip, frames):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 
@@ -150,6 +151,85 @@ class Chain:
         return R_last @ self.R_tip, p_tip, J
 
 
+def axis_chain_forward(axis, axis_sign, offsets, p_tip, s, c):
+    """Forward kinematics of a chain whose joints all turn about ± a
+    coordinate axis of their frame (``axis[i]`` in 0, 1, 2 for x, y, z, with
+    ``axis_sign[i]``), with joint origins ``offsets`` and a tip at ``p_tip``
+    parallel to the last joint frame.
+
+    ``s`` and ``c`` hold sin θ_i and cos θ_i (s already times the axis sign),
+    each entry a float or an array of samples. Returns the tip rotation in
+    the base frame as nine entries (row-major), the tip position as three,
+    and every joint's axis and origin in the base frame (for Jacobians).
+    Turning about a coordinate axis only mixes two columns of R, which is
+    what makes this cheap on plain floats.
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px = py = pz = 0.0
+    axes, origins = [], []
+    for i in range(len(axis)):
+        ox, oy, oz = offsets[i]
+        px = px + r00 * ox + r01 * oy + r02 * oz
+        py = py + r10 * ox + r11 * oy + r12 * oz
+        pz = pz + r20 * ox + r21 * oy + r22 * oz
+        si, ci, a, g = s[i], c[i], axis[i], axis_sign[i]
+        if a == 0:
+            r01, r02 = ci * r01 + si * r02, ci * r02 - si * r01
+            r11, r12 = ci * r11 + si * r12, ci * r12 - si * r11
+            r21, r22 = ci * r21 + si * r22, ci * r22 - si * r21
+            axes.append((g * r00, g * r10, g * r20))
+        elif a == 1:
+            r00, r02 = ci * r00 - si * r02, si * r00 + ci * r02
+            r10, r12 = ci * r10 - si * r12, si * r10 + ci * r12
+            r20, r22 = ci * r20 - si * r22, si * r20 + ci * r22
+            axes.append((g * r01, g * r11, g * r21))
+        else:
+            r00, r01 = ci * r00 + si * r01, ci * r01 - si * r00
+            r10, r11 = ci * r10 + si * r11, ci * r11 - si * r10
+            r20, r21 = ci * r20 + si * r21, ci * r21 - si * r20
+            axes.append((g * r02, g * r12, g * r22))
+        origins.append((px, py, pz))
+    ox, oy, oz = p_tip
+    tip = (
+        px + r00 * ox + r01 * oy + r02 * oz,
+        py + r10 * ox + r11 * oy + r12 * oz,
+        pz + r20 * ox + r21 * oy + r22 * oz,
+    )
+    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), tip, (axes, origins)
+
+
+@dataclasses.dataclass(frozen=True)
+class AxisChain:
+    """A :class:`Chain` reduced for :func:`axis_chain_forward` (plain floats)."""
+
+    axis: tuple[int, ...]
+    axis_sign: tuple[float, ...]
+    offsets: tuple[tuple[float, float, float], ...]
+    p_tip: tuple[float, float, float]
+
+    @classmethod
+    def of(cls, c: Chain) -> "AxisChain":
+        axis, sign = [], []
+        for name, a in zip(c.joints, c.axes):
+            i = int(np.argmax(np.abs(a)))
+            if not np.allclose(np.abs(a), np.eye(3)[i]):
+                raise ValueError(f"joint {name!r} does not turn about a coordinate axis")
+            axis.append(i)
+            sign.append(float(np.sign(a[i])))
+        if not np.allclose(c.R_tip, np.eye(3)):
+            raise ValueError(f"{c.tip!r} is not parallel to its link frame")
+        return cls(tuple(axis), tuple(sign), tuple(tuple(map(float, o)) for o in c.offsets),
+                   tuple(map(float, c.p_tip)))
+
+    def forward_one(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """Tip pose ``R (3, 3)``, ``p (3,)`` in the base frame for one sample
+        of joint angles, on plain floats (a few µs)."""
+        s = [g * math.sin(x) for g, x in zip(self.axis_sign, q)]
+        c = [math.cos(x) for x in q]
+        R9, p, _ = axis_chain_forward(self.axis, self.axis_sign, self.offsets, self.p_tip, s, c)
+        return np.array(R9).reshape(3, 3), np.array(p)
+
+
 @functools.cache
 def arm_chain(side: str) -> Chain:
     """Torso to the hand's tool centre point (``{side}_hand_tcp``)."""
@@ -160,6 +240,12 @@ def arm_chain(side: str) -> Chain:
 def leg_chain(side: str) -> Chain:
     """Torso to the sole frame (``{side}_sole``)."""
     return Chain.between(spec.ROOT_LINK, f"{side}_sole")
+
+
+@functools.cache
+def leg_axis_chain(side: str) -> AxisChain:
+    """:func:`leg_chain` on plain floats, for the 1 kHz estimator."""
+    return AxisChain.of(leg_chain(side))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from handwalk.kinematics.chain import leg_chain
+from handwalk.kinematics.chain import leg_axis_chain
 
 
 def torso_from_support(
@@ -42,7 +42,7 @@ def footprint_of(R_WT: np.ndarray, p_WT: np.ndarray, R_TS: np.ndarray, p_TS: np.
 
 def sole_in_torso(side: str, leg_angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """R_TS, p_TS of the ``side`` sole from the six leg encoder angles."""
-    return leg_chain(side).forward(leg_angles)
+    return leg_axis_chain(side).forward_one(leg_angles)
 
 
 def support_after(

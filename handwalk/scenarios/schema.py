@@ -58,9 +58,10 @@ class CompensatorConfig:
     """
 
     feedback: bool = True
-    k_zmp: float = 4.0
-    k_tilt: float = 4.0
-    leak_time_s: float = 2.0
+    mass_ratio: float = 3.0
+    damping_ratio: float = 1.0
+    stiffness: float = 2.0
+    k_tilt: float = 1.0
     limit_m: float = 0.03
 
 
@@ -125,10 +126,11 @@ def validate(s: Scenario) -> None:
         _check(side in SIDES, "hand_command.emergency", f"unknown hand {side!r}")
         _check(mode in EMERGENCY_MODES, f"hand_command.emergency.{side}", f"must be one of {EMERGENCY_MODES}, got {mode!r}")
     c = s.compensator
-    for key in ("k_zmp", "k_tilt", "limit_m"):
+    for key in ("stiffness", "k_tilt", "limit_m"):
         v = getattr(c, key)
         _check(_finite(v) and v >= 0.0, f"compensator.{key}", f"must be >= 0, got {v}")
-    _check(_finite(c.leak_time_s) and c.leak_time_s > 0.0, "compensator.leak_time_s", "must be > 0")
+    _check(_finite(c.mass_ratio) and c.mass_ratio > 1.0, "compensator.mass_ratio", "must be > 1 (stability)")
+    _check(_finite(c.damping_ratio) and c.damping_ratio > 0.0, "compensator.damping_ratio", "must be > 0")
     e = s.model_error
     _check(_finite(e.mass_scale) and 0.2 <= e.mass_scale <= 5.0, "model_error.mass_scale", "must be in [0.2, 5]")
     _check(_finite(e.gain_scale) and 0.01 <= e.gain_scale <= 10.0, "model_error.gain_scale", "must be in [0.01, 10]")

@@ -128,6 +128,7 @@ class BalanceCompensator(LeafSystem):
         self._cmd = self.DeclareDiscreteState(BasicVector(np.concatenate([q0, np.zeros(n)])))
         self._hand_target = self.DeclareDiscreteState(HAND_COMMAND_SIZE)
         self._offset = self.DeclareDiscreteState(2)
+        self._offset_rate = self.DeclareDiscreteState(2)
         self._counters = self.DeclareDiscreteState(5)
         self._timing = self.DeclareDiscreteState(tick_timer.NUM_BINS)
         self._primed = self.DeclareDiscreteState(1)  # 0 until the first tick
@@ -169,12 +170,14 @@ class BalanceCompensator(LeafSystem):
 
         # 2. Balance: the horizontal torso offset.
         offset = context.get_discrete_state(self._offset).get_value()
+        offset_rate = context.get_discrete_state(self._offset_rate).get_value()
         R_WT_est = torso[:9].reshape(3, 3)
         p_WT_est = torso[9:12]
         if s.feedback:
             zmp = self.get_input_port(self._zmp).Eval(context)
-            offset = compliance_step(
+            offset, offset_rate = compliance_step(
                 offset,
+                offset_rate,
                 zmp - ref[REF.zmp],
                 lean_of(R_WT_est),
                 ref[REF.torso_p][2],
@@ -225,6 +228,7 @@ class BalanceCompensator(LeafSystem):
         discrete_state.set_value(self._cmd, np.concatenate([q, v]))
         discrete_state.set_value(self._hand_target, hands)
         discrete_state.set_value(self._offset, offset)
+        discrete_state.set_value(self._offset_rate, offset_rate)
         discrete_state.set_value(self._primed, [1.0])
 
         hist = context.get_discrete_state(self._timing).get_value().copy()

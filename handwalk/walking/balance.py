@@ -2,64 +2,100 @@
 
 The paper gives no control law for its balance compensator, only what it may
 change: the horizontal torso position. We use the *torso position compliance*
-idea of Nagasaka, Inaba and Inoue (1999): the measured ZMP error and the
-torso inclination drive a bounded, leaking horizontal offset Δp of the torso.
+of Nagasaka, Inaba and Inoue (1999): the torso offset Δp responds to the
+ZMP error like a virtual mass–spring–damper pushed by the ground reaction's
+moment,
 
-    d(Δp)/dt = −k_zmp · (p_zmp,meas − p_zmp,ref) − k_tilt · h · λ − Δp / τ
+    M Δp̈ + D Δṗ + K Δp = −g · (e_zmp + k_tilt · h · λ)
 
-λ is the horizontal lean of the torso from the IMU (pitch, −roll), h the
-torso height, τ the leak time that returns Δp to zero when the errors vanish,
-and every component of Δp is clamped to ±``limit_m``. The law is static
-balance in the limit: a robot whose centre of mass sits too far forward
-presses its ZMP forward, and the torso moves back until the ZMP returns.
+per unit robot mass, where e_zmp = p_zmp,meas − p_zmp,ref, λ is the
+horizontal lean of the torso from the IMU, h the torso height and g gravity.
+
+Why second order. A first-order law Δṗ = −k e is unstable: shifting the torso
+moves the ZMP through the cart-table relation e ≈ Δp − (h/g) Δp̈ (Kajita et
+al. 2003), whose non-minimum-phase term gives the loop a positive root for
+every k > 0. With the second-order law the closed loop is
+
+    (M − h) Δp̈ + D Δṗ + (K + g) Δp = −g · d
+
+for a ZMP disturbance d: stable exactly when the virtual mass M exceeds h.
+We set M = ``mass_ratio`` · h, choose D for the damping ratio ζ, and keep a
+small K so that Δp leaks back to zero when the error vanishes; statically it
+cancels g / (g + K) of a constant ZMP offset (a robot whose centre of mass
+sits too far forward presses its ZMP forward, and the torso moves back).
+Each component of Δp is clamped to ±``limit_m``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
+
+GRAVITY = 9.81
 
 
 @dataclasses.dataclass(frozen=True)
 class ComplianceGains:
     """Gains of the torso position compliance.
 
-    k_zmp: torso speed per metre of ZMP error (1/s).
-    k_tilt: torso speed per metre of lean displacement h·λ (1/s).
-    leak_time_s: time constant τ of the return to zero (s).
+    mass_ratio: M / h, the virtual mass over the torso height (> 1 for
+        stability; dimensionless).
+    damping_ratio: ζ of the closed loop (dimensionless).
+    stiffness: K, the return spring per unit mass (1/s²); the leak back to 0.
+    k_tilt: weight of the IMU lean against the ZMP error (dimensionless).
     limit_m: bound of each horizontal component of the offset (m).
     """
 
-    k_zmp: float = 4.0
-    k_tilt: float = 4.0
-    leak_time_s: float = 2.0
+    mass_ratio: float = 3.0
+    damping_ratio: float = 1.0
+    stiffness: float = 2.0
+    k_tilt: float = 1.0
     limit_m: float = 0.03
 
     def __post_init__(self):
-        if self.leak_time_s <= 0.0 or self.limit_m < 0.0 or self.k_zmp < 0.0 or self.k_tilt < 0.0:
+        if not (self.mass_ratio > 1.0 and self.damping_ratio > 0.0 and self.stiffness >= 0.0
+                and self.k_tilt >= 0.0 and self.limit_m >= 0.0):
             raise ValueError(f"invalid compliance gains {self}")
+
+    def coefficients(self, torso_height: float) -> tuple[float, float, float]:
+        """(M, D, K) per unit mass for a torso at ``torso_height`` (m)."""
+        M = self.mass_ratio * torso_height
+        effective_mass = M - torso_height
+        D = 2.0 * self.damping_ratio * math.sqrt((self.stiffness + GRAVITY) * effective_mass)
+        return M, D, self.stiffness
 
 
 def lean_of(R_WT: np.ndarray) -> np.ndarray:
-    """Horizontal lean direction of the torso (rad, small-angle): the world
-    x–y direction in which its z axis tips, i.e. (pitch, −roll)."""
+    """Horizontal lean of the torso (rad, small-angle): the world x–y
+    direction in which its z axis tips, i.e. (pitch, −roll) for small angles."""
     z = R_WT[:, 2]
     return np.array([z[0], z[1]])
 
 
 def compliance_step(
     offset: np.ndarray,
+    rate: np.ndarray,
     zmp_error: np.ndarray,
     lean: np.ndarray,
     torso_height: float,
     dt: float,
     gains: ComplianceGains,
-) -> np.ndarray:
-    """One explicit Euler step of the compliance law.
+) -> tuple[np.ndarray, np.ndarray]:
+    """One semi-implicit Euler step of the compliance law.
 
-    offset: current Δp (x, y) in world (m). zmp_error: measured − reference
-    ZMP (m). lean: from :func:`lean_of` (rad). Returns the new, clamped Δp.
+    offset, rate: Δp (m) and Δṗ (m/s), horizontal, world. zmp_error:
+    measured − reference ZMP (m). lean: from :func:`lean_of` (rad). Returns
+    the new (Δp, Δṗ); a clamped component has its rate zeroed so that it
+    leaves the bound as soon as the push reverses.
     """
-    rate = -gains.k_zmp * zmp_error - gains.k_tilt * torso_height * lean - offset / gains.leak_time_s
-    return np.clip(offset + dt * rate, -gains.limit_m, gains.limit_m)
+    M, D, K = gains.coefficients(torso_height)
+    push = -GRAVITY * (zmp_error + gains.k_tilt * torso_height * lean)
+    accel = (push - D * rate - K * offset) / M
+    rate = rate + dt * accel
+    offset = offset + dt * rate
+    clamped = np.abs(offset) > gains.limit_m
+    offset = np.clip(offset, -gains.limit_m, gains.limit_m)
+    rate = np.where(clamped, 0.0, rate)
+    return offset, rate

@@ -1,0 +1,149 @@
+"""Runs a scenario: simulate, then write metrics, plots and the recording.
+
+``run_scenario`` is what ``handwalk run`` calls. It measures the real-time
+factor over the simulation alone (building and writing files excluded).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from handwalk.scenarios import metrics as M
+from handwalk.scenarios.build import BuiltScenario, build_scenario, set_initial_conditions
+from handwalk.scenarios.schema import Scenario
+from handwalk.util.atomic import write_json, write_text
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass
+class RunResult:
+    metrics: dict
+    built: BuiltScenario
+    context: object
+    series: dict  # time series for plots and tests
+
+
+def simulate(scenario: Scenario, meshcat=None) -> tuple[BuiltScenario, object, float]:
+    """Builds and simulates ``scenario``; returns the build, the final root
+    context and the wall time (s) spent in the simulator."""
+    built = build_scenario(scenario, meshcat=meshcat)
+    simulator = Simulator(built.diagram)
+    context = simulator.get_mutable_context()
+    set_initial_conditions(built, context)
+    simulator.Initialize()
+    if built.visualizer is not None:
+        built.visualizer.StartRecording(set_transforms_while_recording=False)
+    start = time.perf_counter()
+    simulator.AdvanceTo(scenario.duration_s)
+    wall = time.perf_counter() - start
+    if built.visualizer is not None:
+        built.visualizer.StopRecording()
+        built.visualizer.PublishRecording()
+    return built, context, wall
+
+
+def _log(built: BuiltScenario, context, name: str):
+    sink = built.logs[name]
+    data = sink.FindLog(context)
+    return data.sample_times(), data.data().T
+
+
+def collect_series(built: BuiltScenario, context) -> dict:
+    """Aligned time series from the 1 kHz logs, ground truth included."""
+    idx = built.robot.index
+    t, state = _log(built, context, "state")
+    q = state[:, : built.robot.plant.num_positions()]
+    R_WT = M.quaternion_to_matrix(q[:, idx.q_base[:4]])
+    p_WT = q[:, idx.q_base[4:]]
+    joints = q[:, idx.q_joint]
+    _, hand_cmd = _log(built, context, "hand_command")
+    _, torso_est = _log(built, context, "torso_estimate")
+    _, enc = _log(built, context, "encoders")
+    t_c, contact = _log(built, context, "contact")
+    _, support = _log(built, context, "support")
+    _, offset = _log(built, context, "torso_offset")
+    n = min(len(t), len(hand_cmd), len(torso_est), len(enc))
+    R_est = torso_est[:n, :9].reshape(-1, 3, 3)
+    p_est = torso_est[:n, 9:12]
+    return {
+        "t": t[:n],
+        "R_WT": R_WT[:n],
+        "p_WT": p_WT[:n],
+        "joints": joints[:n],
+        "hand_cmd": M.hand_command_positions(hand_cmd[:n]),
+        "hand_true": M.hand_positions(R_WT[:n], p_WT[:n], joints[:n]),
+        "hand_encoder": M.hand_positions(R_est, p_est, enc[:n]),
+        "p_WT_est": p_est,
+        "support": support[:n, 0],
+        "torso_offset": offset[:n],
+        "t_contact": t_c,
+        "contact": contact,
+    }
+
+
+def compute_metrics(scenario: Scenario, built: BuiltScenario, context, series: dict, wall_s: float) -> dict:
+    t = series["t"]
+    after = t >= scenario.settle_s
+    hand_error = {}
+    hand_error_enc = {}
+    for s, name in (("r", "right"), ("l", "left")):
+        cmd = series["hand_cmd"][s][after]
+        hand_error[name] = M.error_stats_mm(cmd, series["hand_true"][s][after])
+        hand_error_enc[name] = M.error_stats_mm(cmd, series["hand_encoder"][s][after])
+    fell, _ = M.fall_detected(series["R_WT"], series["p_WT"], series["contact"][:, 4])
+    margins = series["contact"][:, 2]
+    margins = margins[np.isfinite(margins) & (series["t_contact"] >= scenario.settle_s)]
+    comp = built.systems["compensator"]
+    comp_ctx = comp.GetMyContextFromRoot(context)
+    counters = comp.GetOutputPort("counters").Eval(comp_ctx)
+    histogram = comp.GetOutputPort("tick_histogram").Eval(comp_ctx)
+    sim_time = float(context.get_time())
+    steps = int(np.count_nonzero(np.diff(series["support"]) != 0))
+    metrics = {
+        "scenario": scenario.name,
+        "sim_time_s": round(sim_time, 4),
+        "wall_time_s": round(wall_s, 3),
+        "realtime_factor": round(sim_time / wall_s, 3),
+        "fell": fell,
+        "steps": steps,
+        "settle_s": scenario.settle_s,
+        "hand_error_mm": hand_error,
+        "hand_error_encoder_mm": hand_error_enc,
+        "compensator_tick_us": M.tick_stats(histogram),
+        "ik_emergencies": int(counters[1] + counters[2]),
+        "rejected_hand_commands": int(counters[0]),
+        "estimator_error_mm": M.error_stats_mm(series["p_WT"], series["p_WT_est"]),
+    }
+    if margins.size:
+        metrics["zmp_margin_mm_min"] = round(float(margins.min()) * 1e3, 2)
+    return metrics
+
+
+def run_scenario(scenario: Scenario, out_dir: str | Path | None, record: bool = True) -> RunResult:
+    """Simulates ``scenario``; with ``out_dir``, writes metrics.json, the
+    plots and (if ``record`` and the scenario asks for it) recording.html."""
+    meshcat = None
+    if record and scenario.recording.enabled and out_dir is not None:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+    built, context, wall = simulate(scenario, meshcat)
+    series = collect_series(built, context)
+    metrics = compute_metrics(scenario, built, context, series, wall)
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        from handwalk.scenarios.plots import plot_hand_tracking
+
+        plot_hand_tracking(series, scenario, out / "hand_tracking.png")
+        if meshcat is not None:
+            write_text(out / "recording.html", meshcat.StaticHtml())
+        write_json(out / "metrics.json", metrics)
+    return RunResult(metrics=metrics, built=built, context=context, series=series)
