@@ -1090,7 +1090,7 @@
     <actuator name="l_hip_yaw_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="l_hip_roll_transmission">
@@ -1101,7 +1101,7 @@
     <actuator name="l_hip_roll_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="l_hip_pitch_transmission">
@@ -1112,7 +1112,7 @@
     <actuator name="l_hip_pitch_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="l_knee_transmission">
@@ -1123,7 +1123,7 @@
     <actuator name="l_knee_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="l_ankle_pitch_transmission">
@@ -1134,7 +1134,7 @@
     <actuator name="l_ankle_pitch_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="l_ankle_roll_transmission">
@@ -1145,7 +1145,7 @@
     <actuator name="l_ankle_roll_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="r_hip_yaw_transmission">
@@ -1156,7 +1156,7 @@
     <actuator name="r_hip_yaw_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="r_hip_roll_transmission">
@@ -1167,7 +1167,7 @@
     <actuator name="r_hip_roll_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="r_hip_pitch_transmission">
@@ -1178,7 +1178,7 @@
     <actuator name="r_hip_pitch_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="r_knee_transmission">
@@ -1189,7 +1189,7 @@
     <actuator name="r_knee_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="r_ankle_pitch_transmission">
@@ -1200,7 +1200,7 @@
     <actuator name="r_ankle_pitch_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="r_ankle_roll_transmission">
@@ -1211,7 +1211,7 @@
     <actuator name="r_ankle_roll_motor">
       <drake:rotor_inertia value="1.5e-05" />
       <drake:gear_ratio value="120" />
-      <drake:controller_gains p="8000" d="120" />
+      <drake:controller_gains p="30000" d="600" />
     </actuator>
   </transmission>
   <transmission name="l_shoulder_pitch_transmission">

@@ -136,7 +136,7 @@ def add_simulated_robot(
         time_step=time_step,
         discrete_contact_approximation="lagged",
         contact_model="point",
-        penetration_allowance=5e-4,
+        penetration_allowance=1e-4,
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
     model = add_robot_model(plant)

@@ -25,8 +25,10 @@ from handwalk.model import spec
 PACKAGE_NAME = "handwalk_models"
 ROBOT_URL = f"package://{PACKAGE_NAME}/h7.urdf"
 
-#: Torso frame height above the ground in the nominal standing posture (m).
-NOMINAL_TORSO_HEIGHT = 0.72
+#: Torso frame height above the ground in the nominal posture (m), standing
+#: and walking alike. With 0.3 m thigh and shin the hip then reaches 0.28 m
+#: ahead or behind, enough for the rear foot of a 0.2 m step at lift-off.
+NOMINAL_TORSO_HEIGHT = 0.68
 #: Nominal arm posture, joint order of :data:`spec.ARM_JOINTS` (right arm;
 #: the left arm mirrors roll and yaw). The hand sits about 0.31 m ahead of
 #: the torso, at 74 % of the arm's reach: mid-workspace, as Sec. 6 asks.

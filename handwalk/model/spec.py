@@ -145,8 +145,8 @@ CAMERA_FORWARD = 0.085
 CAMERA_UP = 0.09
 
 # Servo classes.
-_LEG = Actuator(effort=220.0, kp=8000.0, kd=120.0, rotor_inertia=1.5e-5, gear_ratio=120.0)
-_ANKLE = Actuator(effort=160.0, kp=8000.0, kd=120.0, rotor_inertia=1.5e-5, gear_ratio=120.0)
+_LEG = Actuator(effort=220.0, kp=30000.0, kd=600.0, rotor_inertia=1.5e-5, gear_ratio=120.0)
+_ANKLE = Actuator(effort=160.0, kp=30000.0, kd=600.0, rotor_inertia=1.5e-5, gear_ratio=120.0)
 _SHOULDER = Actuator(effort=60.0, kp=4000.0, kd=40.0, rotor_inertia=5.0e-6, gear_ratio=100.0)
 _ELBOW = Actuator(effort=40.0, kp=4000.0, kd=40.0, rotor_inertia=5.0e-6, gear_ratio=100.0)
 _WRIST = Actuator(effort=15.0, kp=1500.0, kd=10.0, rotor_inertia=2.0e-6, gear_ratio=100.0)

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
 
@@ -28,7 +29,11 @@ from handwalk.systems.hand_commands import ProfileHandCommand
 from handwalk.systems.hand_pose_vector import pack_pose
 from handwalk.scenarios.posture import InitialPosture, initial_posture, standing_reference
 from handwalk.systems.sensors import SensorNoise, add_sensors
+from handwalk.systems.disturbance import TorsoPush
+from handwalk.systems.pattern_generator import FootstepListSource, WalkingPatternGenerator
+from handwalk.systems.reference_sampler import ReferenceSampler
 from handwalk.walking.balance import ComplianceGains
+from handwalk.walking.gait import GaitParams, plan_steps, standing_footprint, walk_targets
 
 LOG_PERIOD_S = 1e-3
 MONITOR_PERIOD_S = 1e-2
@@ -81,8 +86,20 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
             period_s=h.period_s,
         )
     )
-    reference = builder.AddSystem(ConstantVectorSource(standing_reference(posture)))
-    reference.set_name("standing_reference")
+    walking_systems = {}
+    if scenario.walking.enabled:
+        reference, walking_systems = _add_walking(builder, scenario, posture, hand_source)
+        # Start exactly on the generator's standing reference, which places
+        # the torso so that the centre of mass is over the feet.
+        generator = walking_systems["pattern_generator"]
+        start = generator.reference(generator.CreateDefaultContext()).sample(0.0)
+        posture = dataclasses.replace(
+            posture, X_WT=RigidTransform(RotationMatrix.MakeZRotation(start.yaw_T), start.p_WT),
+            joints=np.array(start.q),
+        )
+    else:
+        reference = builder.AddSystem(ConstantVectorSource(standing_reference(posture)))
+        reference.set_name("standing_reference")
 
     estimator = builder.AddSystem(
         DeadReckoningEstimator(
@@ -118,6 +135,15 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
         compensator.GetOutputPort("desired_state"), plant.get_desired_state_input_port(robot.model)
     )
 
+    if scenario.push is not None:
+        push = builder.AddSystem(
+            TorsoPush(
+                plant.GetBodyByName("torso", robot.model).index(),
+                scenario.push.time_s, scenario.push.duration_s, scenario.push.force_n,
+            )
+        )
+        builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
+
     # Ground truth goes to the loggers only.
     monitor = builder.AddSystem(ContactMonitor(plant, robot.model))
     builder.Connect(plant.get_contact_results_output_port(), monitor.get_input_port())
@@ -129,6 +155,8 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
         "support": LogVectorOutput(estimator.GetOutputPort("support"), builder, LOG_PERIOD_S),
         "contact": LogVectorOutput(monitor.get_output_port(), builder, MONITOR_PERIOD_S),
         "torso_offset": LogVectorOutput(compensator.GetOutputPort("torso_offset"), builder, LOG_PERIOD_S),
+        "reference": LogVectorOutput(reference.get_output_port(), builder, LOG_PERIOD_S),
+        "measured_zmp": LogVectorOutput(sensors.measured_zmp, builder, LOG_PERIOD_S),
     }
     for name, sink in logs.items():
         sink.set_name(f"log_{name}")
@@ -158,11 +186,41 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
             "compensator": compensator,
             "sensors": sensors,
             "contact_monitor": monitor,
+            **walking_systems,
         },
         logs=logs,
         visualizer=visualizer,
         meshcat=meshcat,
     )
+
+
+def _add_walking(builder: DiagramBuilder, scenario: Scenario, posture: InitialPosture, hand_source):
+    """The footstep list, the pattern generator and its sampler; returns the
+    sampler (whose output is the compensator's reference) and the systems."""
+    w = scenario.walking
+    params = GaitParams(
+        period=w.period_s,
+        double_support_ratio=w.double_support_ratio,
+        clearance=w.clearance_m,
+    )
+    (xl, yl, yawl), (xr, yr, yawr) = posture.footprints
+    left = standing_footprint("l", xl, yl, yawl)
+    right = standing_footprint("r", xr, yr, yawr)
+    start = (0.5 * (xl + xr), 0.5 * (yl + yr), 0.5 * (yawl + yawr))
+    targets = walk_targets(
+        w.num_steps, w.step_length_m, math.radians(w.turn_deg), w.first_swing,
+        foot_y=0.5 * abs(yl - yr), start=start, turn_from=w.turn_from,
+    )
+    walk = plan_steps(w.start_s, left, right, targets, params)
+    footsteps = builder.AddSystem(FootstepListSource(walk, preview_steps=w.preview_steps))
+    generator = builder.AddSystem(
+        WalkingPatternGenerator(left, right, posture.hand_poses, gait_params=params)
+    )
+    sampler = builder.AddSystem(ReferenceSampler())
+    builder.Connect(footsteps.get_output_port(), generator.step_plan_input())
+    builder.Connect(hand_source.get_output_port(), generator.desired_hand_poses_input())
+    builder.Connect(generator.reference_output(), sampler.get_input_port())
+    return sampler, {"footsteps": footsteps, "pattern_generator": generator, "reference_sampler": sampler}
 
 
 def set_initial_conditions(built: BuiltScenario, root_context) -> None:

@@ -123,6 +123,13 @@ def compute_metrics(scenario: Scenario, built: BuiltScenario, context, series: d
     }
     if margins.size:
         metrics["zmp_margin_mm_min"] = round(float(margins.min()) * 1e3, 2)
+    generator = built.systems.get("pattern_generator")
+    if generator is not None:
+        log = generator.log(generator.GetMyContextFromRoot(context))
+        metrics["pattern_generation_ms"] = {k: round(v, 2) if isinstance(v, float) else v
+                                            for k, v in log.stats_ms().items()}
+        if log.failures:
+            metrics["pattern_generation_failures"] = len(log.failures)
     return metrics
 
 

@@ -14,6 +14,7 @@ one-line message that names the key and the file.
 import dataclasses
 import math
 import re
+import typing
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_typed
@@ -58,11 +59,50 @@ class CompensatorConfig:
     """
 
     feedback: bool = True
-    mass_ratio: float = 3.0
+    mass_ratio: float = 10.0
     damping_ratio: float = 1.0
     stiffness: float = 2.0
     k_tilt: float = 1.0
     limit_m: float = 0.03
+
+
+@dataclasses.dataclass
+class WalkingConfig:
+    """A fixed footstep list for the pattern generator (until the torso
+    planner chooses the footprints from the hand command).
+
+    enabled: walk at all; otherwise the robot stands on a constant reference.
+    start_s: when the first step's double support begins (s).
+    num_steps: how many steps.
+    step_length_m: advance of the walking frame per step (m); 0 steps in place.
+    turn_deg: heading change per step (deg), from step ``turn_from`` on.
+    first_swing: the foot that steps first, ``l`` or ``r``.
+    period_s, double_support_ratio, clearance_m: the step timing and the swing
+        foot's clearance (s, fraction, m).
+    preview_steps: steps in each plan the generator receives (>= 2).
+    """
+
+    enabled: bool = False
+    start_s: float = 0.5
+    num_steps: int = 10
+    step_length_m: float = 0.0
+    turn_deg: float = 0.0
+    turn_from: int = 0
+    first_swing: str = "r"
+    period_s: float = 0.8
+    double_support_ratio: float = 0.2
+    clearance_m: float = 0.04
+    preview_steps: int = 3
+
+
+@dataclasses.dataclass
+class PushConfig:
+    """A push on the torso: a constant world force (N) applied at the torso
+    origin from ``time_s`` for ``duration_s`` (an impulse of force × duration)."""
+
+    time_s: float = 1.0
+    duration_s: float = 0.1
+    force_n: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
 @dataclasses.dataclass
@@ -93,6 +133,8 @@ class Scenario:
     seed: int = 0
     hand_command: HandCommandConfig = dataclasses.field(default_factory=HandCommandConfig)
     compensator: CompensatorConfig = dataclasses.field(default_factory=CompensatorConfig)
+    walking: WalkingConfig = dataclasses.field(default_factory=WalkingConfig)
+    push: typing.Optional[PushConfig] = None
     model_error: ModelError = dataclasses.field(default_factory=ModelError)
     ground_tilt_deg: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
     sensor_noise: SensorNoiseConfig = dataclasses.field(default_factory=SensorNoiseConfig)
@@ -131,6 +173,24 @@ def validate(s: Scenario) -> None:
         _check(_finite(v) and v >= 0.0, f"compensator.{key}", f"must be >= 0, got {v}")
     _check(_finite(c.mass_ratio) and c.mass_ratio > 1.0, "compensator.mass_ratio", "must be > 1 (stability)")
     _check(_finite(c.damping_ratio) and c.damping_ratio > 0.0, "compensator.damping_ratio", "must be > 0")
+    w = s.walking
+    _check(_finite(w.start_s) and w.start_s >= 0.0, "walking.start_s", "must be >= 0")
+    _check(isinstance(w.num_steps, int) and 0 <= w.num_steps <= 200, "walking.num_steps", "must be in [0, 200]")
+    _check(_finite(w.step_length_m) and abs(w.step_length_m) <= 0.25, "walking.step_length_m",
+           f"must be within ±0.25 m, got {w.step_length_m}")
+    _check(_finite(w.turn_deg) and abs(w.turn_deg) <= 30.0, "walking.turn_deg", "must be within ±30°")
+    _check(isinstance(w.turn_from, int) and w.turn_from >= 0, "walking.turn_from", "must be >= 0")
+    _check(w.first_swing in SIDES, "walking.first_swing", f"must be 'l' or 'r', got {w.first_swing!r}")
+    _check(_finite(w.period_s) and 0.3 <= w.period_s <= 3.0, "walking.period_s", "must be in [0.3, 3] s")
+    _check(_finite(w.double_support_ratio) and 0.05 <= w.double_support_ratio <= 0.8,
+           "walking.double_support_ratio", "must be in [0.05, 0.8]")
+    _check(_finite(w.clearance_m) and 0.0 <= w.clearance_m <= 0.15, "walking.clearance_m", "must be in [0, 0.15] m")
+    _check(isinstance(w.preview_steps, int) and w.preview_steps >= 2, "walking.preview_steps", "must be >= 2")
+    if s.push is not None:
+        p = s.push
+        _check(_finite(p.time_s) and p.time_s >= 0.0, "push.time_s", "must be >= 0")
+        _check(_finite(p.duration_s) and p.duration_s > 0.0, "push.duration_s", "must be > 0")
+        _check(len(p.force_n) == 3 and _finite(*p.force_n), "push.force_n", "must be 3 finite numbers")
     e = s.model_error
     _check(_finite(e.mass_scale) and 0.2 <= e.mass_scale <= 5.0, "model_error.mass_scale", "must be in [0.2, 5]")
     _check(_finite(e.gain_scale) and 0.01 <= e.gain_scale <= 10.0, "model_error.gain_scale", "must be in [0.01, 10]")

@@ -48,7 +48,7 @@ class ComplianceGains:
     limit_m: bound of each horizontal component of the offset (m).
     """
 
-    mass_ratio: float = 3.0
+    mass_ratio: float = 10.0
     damping_ratio: float = 1.0
     stiffness: float = 2.0
     k_tilt: float = 1.0

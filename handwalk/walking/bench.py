@@ -41,7 +41,7 @@ from handwalk.kinematics import chain
 from handwalk.model import robot, spec
 from handwalk.walking import fast_method as fm
 from handwalk.walking import gait
-from handwalk.walking.gait import GaitParams, StepPlan, plan_steps, standing_footprint
+from handwalk.walking.gait import GaitParams, StepPlan, plan_steps, standing_footprint, walk_targets
 from handwalk.walking.preview_control import preview_control
 from handwalk.walking.zmp import whole_body_zmp
 
@@ -59,17 +59,7 @@ def bench_walk(params: GaitParams = GaitParams(), lead: float = 1.6, foot_y: flo
     then 4 steps of 0.2 m turning 15° left each (right foot first)."""
     left = standing_footprint("l", 0.0, foot_y, 0.0)
     right = standing_footprint("r", 0.0, -foot_y, 0.0)
-    targets = []
-    x = y = yaw = 0.0
-    side = "r"
-    for k in range(12):
-        d, turn = (0.2, 0.0) if k < 8 else (0.2, math.radians(15.0))
-        x += d * math.cos(yaw)
-        y += d * math.sin(yaw)
-        yaw += turn
-        sign = 1.0 if side == "l" else -1.0
-        targets.append((side, x - sign * foot_y * math.sin(yaw), y + sign * foot_y * math.cos(yaw), yaw))
-        side = "l" if side == "r" else "r"
+    targets = walk_targets(12, 0.2, math.radians(15.0), "r", foot_y, turn_from=8)
     return plan_steps(lead, left, right, targets, params)
 
 

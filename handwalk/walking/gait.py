@@ -28,11 +28,10 @@ from handwalk.model import robot, spec
 
 SIDES = spec.SIDES  # ("l", "r")
 
-#: Default torso height while walking (m). Lower than the standing posture's
-#: robot.NOMINAL_TORSO_HEIGHT (0.72 m), where the 0.3 m thigh and shin reach
-#: only 0.24 m ahead or behind the hip: a 0.2 m step puts the rear foot
-#: that far behind the torso at lift-off.
-WALKING_TORSO_HEIGHT = 0.68
+#: Default torso height while walking (m): the nominal posture's. At 0.72 m
+#: the 0.3 m thigh and shin reach only 0.24 m ahead or behind the hip, and a
+#: 0.2 m step puts the rear foot that far behind the torso at lift-off.
+WALKING_TORSO_HEIGHT = robot.NOMINAL_TORSO_HEIGHT
 
 
 class Phase(enum.IntEnum):
@@ -239,6 +238,38 @@ def plan_steps(
         t0 = t_start + k * params.period
         steps.append(Footprint(side, float(x), float(y), float(yaw), t0 + params.double_support, t0 + params.period, float(z)))
     return StepPlan(t_start, left, right, tuple(steps), params, step_index)
+
+
+def walk_targets(
+    num_steps: int,
+    step_length: float,
+    turn: float = 0.0,
+    first_swing: str = "r",
+    foot_y: float = spec.HIP_Y,
+    start=(0.0, 0.0, 0.0),
+    turn_from: int = 0,
+) -> list[tuple[str, float, float, float]]:
+    """Footstep targets ``(side, x, y, yaw)`` of a regular walk.
+
+    A walking frame starts at ``start`` (x, y, yaw in world; m, rad) and, at
+    every step, advances ``step_length`` (m) along its heading, then turns by
+    ``turn`` (rad) once ``turn_from`` steps have been taken; the swing foot
+    lands ``foot_y`` to its side of the frame. ``step_length = 0`` steps in
+    place.
+    """
+    _check_side(first_swing)
+    x, y, yaw = (float(v) for v in start)
+    side = first_swing
+    targets = []
+    for k in range(num_steps):
+        x += step_length * math.cos(yaw)
+        y += step_length * math.sin(yaw)
+        if k >= turn_from:
+            yaw += turn
+        sign = 1.0 if side == "l" else -1.0
+        targets.append((side, x - sign * foot_y * math.sin(yaw), y + sign * foot_y * math.cos(yaw), yaw))
+        side = "l" if side == "r" else "r"
+    return targets
 
 
 # ---------------------------------------------------------------------------
