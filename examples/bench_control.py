@@ -4,7 +4,8 @@ tick inside its own small Diagram.
 
     python examples/bench_control.py [--ticks 5000] [--repeats 3]
 
-The arm IK follows the ``stand`` scenario's command: the right hand traces a
+The arm IK (two solve_arm_ik calls, and the compensator's arm_commands_tick,
+which also makes the emergency-mode commands) follows the ``stand`` scenario's command: the right hand traces a
 5 cm circle in the torso's y–z plane (2.5 s period), the left hand holds
 still, and each solve starts from the previous solution, as the compensator
 does. The compensator runs in a Diagram with that circle as its hand command
@@ -28,7 +29,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from handwalk.kinematics.arm_ik import ArmIkParams, solve_arm_ik
+from handwalk.kinematics.arm_ik import ArmIkParams, ArmRequest, EmergencyMode, arm_commands_tick, solve_arm_ik
 from handwalk.model import robot as robot_model
 from handwalk.scenarios.posture import initial_posture, standing_reference
 from handwalk.systems import tick_timer
@@ -45,8 +46,8 @@ def _stats(us) -> str:
     return f"median {np.median(us):7.1f}  p99 {np.percentile(us, 99):7.1f}"
 
 
-def bench_arm_ik(ticks: int) -> list[float]:
-    """µs per tick for both arms' solve_arm_ik, the right hand on the circle."""
+def _arm_targets():
+    """Both hands' start targets X_TH in the torso frame, and the start angles."""
     posture = initial_posture()
     R_WT, p_WT = posture.X_WT.rotation().matrix(), posture.X_WT.translation()
     targets = {}
@@ -54,6 +55,12 @@ def bench_arm_ik(ticks: int) -> list[float]:
         pose = posture.hand_poses[HAND_SLOT[s]]
         targets[s] = (R_WT.T @ pose[:9].reshape(3, 3), R_WT.T @ (pose[9:12] - p_WT))
     q = {s: posture.joints[robot_model.ARM[s]].copy() for s in "lr"}
+    return R_WT, targets, q
+
+
+def bench_arm_ik(ticks: int) -> list[float]:
+    """µs per tick for both arms' solve_arm_ik, the right hand on the circle."""
+    R_WT, targets, q = _arm_targets()
     params = ArmIkParams()
     cost = []
     for k in range(ticks):
@@ -66,6 +73,29 @@ def bench_arm_ik(ticks: int) -> list[float]:
         if not (left.ok and right.ok):
             raise RuntimeError(f"tick {k}: the arm IK failed ({left.status!r}, {right.status!r})")
         q["l"], q["r"] = left.q, right.q
+    return cost
+
+
+def bench_arm_tick(ticks: int) -> list[float]:
+    """µs per tick for arm_commands_tick (both arms' solves and commands, the
+    compensator's call), on the same circle."""
+    R_WT, targets, q = _arm_targets()
+    params = ArmIkParams()
+    R = {s: targets[s][0].ravel().tolist() for s in "lr"}
+    q = {s: q[s].tolist() for s in "lr"}
+    zeros = [0.0] * 7
+    cost = []
+    for k in range(ticks):
+        d = R_WT.T @ circle_offset(k * 1e-3, RADIUS_M, PERIOD_S)
+        p = {"l": targets["l"][1].tolist(), "r": (targets["r"][1] + d).tolist()}
+        start = time.perf_counter()
+        arms = arm_commands_tick(
+            [ArmRequest(s, EmergencyMode.RELEASE, R[s], p[s], q[s], q[s], zeros) for s in "lr"], 1e-3, params
+        )
+        cost.append((time.perf_counter() - start) * 1e6)
+        if not all(a.ik_status == 0 for a in arms):
+            raise RuntimeError(f"tick {k}: the arm IK failed")
+        q = {"l": arms[0].q, "r": arms[1].q}
     return cost
 
 
@@ -147,6 +177,7 @@ def main() -> None:
     for r in range(args.repeats):
         print(f"-- repeat {r + 1}/{args.repeats} (µs)")
         print(f"  arm IK, both arms         {_stats(bench_arm_ik(args.ticks))}")
+        print(f"  arm_commands_tick         {_stats(bench_arm_tick(args.ticks))}")
         print(f"  estimator update          {_stats(bench_estimator(args.ticks))}")
         print(f"  hand command update       {_stats(bench_hand_command(args.ticks))}")
         hist, wall = bench_compensator(args.ticks)

@@ -11,10 +11,12 @@ from pydrake.math import RotationMatrix
 from handwalk.kinematics import chain
 from handwalk.kinematics.arm_ik import (
     ArmIkParams,
+    ArmRequest,
     ArmStatus,
     EmergencyMode,
     IkStatus,
     arm_command,
+    arm_commands_tick,
     solve_arm_ik,
     solve_arm_ik_batch,
 )
@@ -392,6 +394,57 @@ def test_ok_command_feeds_forward_the_velocity_within_limits():
     assert np.all(np.abs(cmd.v) <= limit) and np.any(np.abs(cmd.v) == limit)
 
 
+def test_the_tick_entry_point_equals_solve_then_command():
+    """arm_commands_tick gives, arm by arm, exactly arm_command of
+    solve_arm_ik: same angles, velocities, status and engagement, for
+    reachable, out-of-reach and NaN targets, both modes and both previous
+    statuses, and broken encoders."""
+    rng = np.random.default_rng(7)
+    params = ArmIkParams()
+    for trial in range(200):
+        requests, expected = [], []
+        for side in SIDES:
+            q_prev = _nominal_arm(side) + rng.normal(0.0, 0.05, 7)
+            R0, p0 = chain.arm_chain(side).forward(q_prev)
+            kind = trial % 4
+            p = p0 + rng.normal(0.0, 2e-3, 3) if kind < 2 else p0 + [1.5, 0.0, 0.0]
+            R = exp_so3(rng.normal(0.0, 2e-3, 3)) @ R0
+            if kind == 3:
+                p = p.copy()
+                p[rng.integers(3)] = np.nan
+            q_meas = q_prev + rng.normal(0.0, 1e-3, 7)
+            v_meas = rng.normal(0.0, 0.1, 7)
+            if trial % 5 == 0:
+                q_meas[2] = np.nan
+            mode = list(EmergencyMode)[(trial // 4) % 2]
+            status = list(ArmStatus)[trial % 3]
+            sol = solve_arm_ik(side, R, p, q_prev, params)
+            expected.append((sol.status, arm_command(mode, sol, q_prev, q_meas, v_meas, DT, status)))
+            requests.append(ArmRequest(side, mode, R.ravel().tolist(), p.tolist(), q_prev.tolist(),
+                                       q_meas.tolist(), v_meas.tolist(), status))
+        for got, (ik_status, cmd) in zip(arm_commands_tick(requests, DT, params), expected):
+            assert got.ik_status == ik_status
+            assert got.status == cmd.status and got.engaged == cmd.engaged
+            np.testing.assert_array_equal(got.q, cmd.q)
+            np.testing.assert_array_equal(got.v, cmd.v)
+
+
+def test_a_solve_does_not_depend_on_the_solves_before_it():
+    """The forward-kinematics memo is transparent: a solve gives bit-identical
+    results whether or not the previous solve ended where it starts."""
+    side = "r"
+    q0 = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q0)
+    first = solve_arm_ik(side, R0, p0 + [0.0, 1e-3, 0.0], q0)
+    after = solve_arm_ik(side, R0, p0 + [0.0, 2e-3, 0.0], first.q)  # starts where `first` ended
+    other = solve_arm_ik(side, R0, p0 - [0.0, 0.0, 3e-3], q0 - 0.1)
+    again = solve_arm_ik(side, R0, p0 + [0.0, 2e-3, 0.0], first.q)  # the memo now holds another pose
+    np.testing.assert_array_equal(after.q, again.q)
+    assert (after.position_error, after.rotation_error, after.manipulability) == (
+        again.position_error, again.rotation_error, again.manipulability)
+    assert other.ok
+
+
 # ---------------------------------------------------------------------------
 # Arguments
 # ---------------------------------------------------------------------------
@@ -418,3 +471,14 @@ def test_bad_arguments_raise_value_error():
         arm_command("limp", sol, q, q, np.zeros(7), DT)
     with pytest.raises(ValueError, match="dt"):
         arm_command(EmergencyMode.LIMP, sol, q, q, np.zeros(7), 0.0)
+    R9, p3, q7 = np.eye(3).ravel().tolist(), [0.3, -0.2, 0.1], q.tolist()
+    with pytest.raises(ValueError, match="mode"):
+        arm_commands_tick([ArmRequest("r", "limp", R9, p3, q7, q7, q7)], DT)
+    with pytest.raises(ValueError, match="side"):
+        arm_commands_tick([ArmRequest("x", EmergencyMode.LIMP, R9, p3, q7, q7, q7)], DT)
+    with pytest.raises(ValueError, match="q_previous"):
+        arm_commands_tick([ArmRequest("r", EmergencyMode.LIMP, R9, p3, [math.nan] * 7, q7, q7)], DT)
+    with pytest.raises(ValueError, match="rotation"):
+        arm_commands_tick([ArmRequest("r", EmergencyMode.LIMP, R9[:6], p3, q7, q7, q7)], DT)
+    with pytest.raises(ValueError, match="dt"):
+        arm_commands_tick([ArmRequest("r", EmergencyMode.LIMP, R9, p3, q7, q7, q7)], 0.0)

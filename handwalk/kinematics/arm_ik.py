@@ -66,8 +66,11 @@ import dataclasses
 import enum
 import functools
 import math
+from typing import NamedTuple, Sequence
 
 import numpy as np
+
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from handwalk.kinematics import chain
 from handwalk.kinematics.rotations import log_so3, log_so3_scalar
@@ -85,6 +88,9 @@ __all__ = [
     "ArmStatus",
     "ArmCommand",
     "arm_command",
+    "ArmRequest",
+    "ArmTick",
+    "arm_commands_tick",
 ]
 
 #: Characteristic length of the arm (m): shoulder centre to the tool centre
@@ -249,6 +255,7 @@ class _ArmModel:
     upper_list: list[float]
     middle_list: list[float]
     span_list: list[float]
+    velocity_list: list[float]
 
 
 @functools.cache
@@ -272,6 +279,7 @@ def _arm_model(side: str) -> _ArmModel:
         upper_list=upper.tolist(),
         middle_list=(0.5 * (lower + upper)).tolist(),
         span_list=(upper - lower).tolist(),
+        velocity_list=[j.velocity for j in joints],
     )
 
 
@@ -321,6 +329,28 @@ def _check_side(side: str) -> _ArmModel:
 # One sample: the 1 kHz path
 # ---------------------------------------------------------------------------
 
+#: The last :func:`_forward_one` of each arm, as (side, q, result). A control
+#: tick starts from the previous tick's solution, whose forward kinematics
+#: that tick's convergence check has just computed, so this one-entry cache
+#: saves one of the two FK passes of a tick. It caches a pure function of
+#: (side, q), so it holds no simulation state; the entry is one tuple,
+#: replaced whole, so concurrent readers never see a torn entry.
+_LAST_FORWARD: dict[str, tuple] = {}
+
+_EYE6 = np.eye(6)
+
+
+def _forward_one(m: _ArmModel, side: str, q: list[float]):
+    """:func:`_forward` of one sample of joint angles ``q`` (seven floats)."""
+    key = tuple(q)
+    last = _LAST_FORWARD.get(side)
+    if last is not None and last[0] == key:
+        return last[1]
+    sin, cos = math.sin, math.cos
+    result = _forward(m, [g * sin(x) for g, x in zip(m.axis_sign, q)], [cos(x) for x in q])
+    _LAST_FORWARD[side] = (key, result)
+    return result
+
 
 def _error_one(Rd, pd, R, p):
     """dx (task-weighted, six floats), |Δp| (m) and |ΔR| (rad) for one sample."""
@@ -336,6 +366,104 @@ def _error_one(Rd, pd, R, p):
     inv_l = 1.0 / TASK_LENGTH
     dx = [e[0], e[1], e[2], ex * inv_l, ey * inv_l, ez * inv_l]
     return dx, math.sqrt(ex * ex + ey * ey + ez * ez), math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
+
+
+def _null_space_push(m: _ArmModel, q: list[float], params: ArmIkParams) -> tuple[int, float]:
+    """The joint i with the smallest normalized margin and its k_i (rad)."""
+    lower, upper, middle, span = m.lower_list, m.upper_list, m.middle_list, m.span_list
+    margins = [min(x - lo, hi - x) / sp for x, lo, hi, sp in zip(q, lower, upper, span)]
+    i = margins.index(min(margins))
+    depth = params.null_space_band - margins[i]
+    if depth <= 0.0:
+        return i, 0.0
+    return i, params.null_space_gain * depth * (span[i] if q[i] < middle[i] else -span[i])
+
+
+class _Solve(NamedTuple):
+    """One finished single-sample solve, on plain floats."""
+
+    q: list[float]
+    status: IkStatus
+    converged: bool
+    position_error: float
+    rotation_error: float
+    iterations: int
+    singular: bool
+    manipulability: float
+
+
+def _damped_least_squares(J: list[list[float]], b: list[float], params: ArmIkParams) -> tuple[list[float], float]:
+    """y = Jᵀ (J Jᵀ + λ² I)⁻¹ b and the manipulability w = √det(J Jᵀ), with
+    λ² from :func:`_damping_one`, for J six rows of seven floats.
+
+    LAPACK's dgesv factors and solves in one call of about 1 µs, where numpy's
+    det and solve cost about 3 and 5 µs: the undamped system is solved first
+    and its LU factors give the determinant; only below the damping onset is
+    the damped system solved again.
+    """
+    Jn = np.array(J)
+    A = np.dot(Jn, Jn.T)
+    lu, piv, y, info = _dgesv(A, b)
+    # det = ± the product of U's diagonal, the sign from the row swaps.
+    det = 1.0
+    for row, (u, swap) in enumerate(zip(lu.diagonal().tolist(), piv.tolist())):
+        det *= u if swap == row else -u
+    w = math.sqrt(max(det, 0.0))
+    if w < params.damping_onset or info != 0:  # else λ = 0 and A is safely positive definite
+        _, _, y, info = _dgesv(A + _damping_one(w, params) * _EYE6, b)
+    return np.dot(Jn.T, y).tolist(), w
+
+
+def _solve_one(m: _ArmModel, side: str, Rd, pd, q: list[float], params: ArmIkParams) -> _Solve:
+    """The iteration of :func:`solve_arm_ik` on plain floats: Rd nine floats
+    (R_TH* row-major), pd three (p_TH*, m), q seven (rad), all finite."""
+    lower, upper = m.lower_list, m.upper_list
+    max_step, clamp = params.max_step, params.clamp_to_limits
+    R, p, frames = _forward_one(m, side, q)
+    dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
+    converged = False
+    iterations = 0
+    w = 0.0
+    while iterations < params.max_iterations:
+        iterations += 1
+        J = _jacobian(p, frames)
+        i, k = _null_space_push(m, q, params)
+        # dθ = k + J#(dx − J k), which equals J# dx + (I − J# J) k.
+        dq, w = _damped_least_squares(J, [e - k * row[i] for e, row in zip(dx, J)], params)
+        dq[i] += k
+        largest = max(map(abs, dq))
+        if not math.isfinite(largest):  # an absurdly distant (finite) target
+            break
+        scale = max_step / largest if largest > max_step else 1.0
+        q = [x + scale * d for x, d in zip(q, dq)]
+        if clamp:
+            q = [min(max(x, lo), hi) for x, lo, hi in zip(q, lower, upper)]
+        R, p, frames = _forward_one(m, side, q)
+        dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
+        converged = pos_err < params.position_tolerance and rot_err < params.rotation_tolerance
+        if converged:
+            break
+
+    singular = w < params.singular_manipulability
+    if singular:
+        status = IkStatus.SINGULAR
+    elif converged:
+        status = IkStatus.CONVERGED
+    else:
+        status = IkStatus.NOT_CONVERGED
+    return _Solve(q, status, converged, pos_err, rot_err, iterations, singular, w)
+
+
+def _target_floats(R_TH, p_TH) -> tuple[list[float], list[float]] | None:
+    """R_TH (nine floats, row-major) and p_TH (three) as lists, or None if
+    any entry is not finite."""
+    Rd = list(R_TH)
+    pd = list(p_TH)
+    if len(Rd) != 9 or len(pd) != 3:
+        raise ValueError(f"expected nine rotation and three position entries, got {len(Rd)} and {len(pd)}")
+    if not all(map(math.isfinite, Rd + pd)):
+        return None
+    return Rd, pd
 
 
 def solve_arm_ik(
@@ -356,7 +484,9 @@ def solve_arm_ik(
         solution. Must be finite.
 
     A non-finite target is not an error: it returns q_start with status
-    NON_FINITE_TARGET. For a batch of targets use :func:`solve_arm_ik_batch`.
+    NON_FINITE_TARGET. For a batch of targets use :func:`solve_arm_ik_batch`;
+    for both arms of a control tick, with their emergency commands, use
+    :func:`arm_commands_tick`.
     """
     m = _check_side(side)
     R_TH = np.asarray(R_TH, dtype=float)
@@ -370,64 +500,19 @@ def solve_arm_ik(
     q = q_start.tolist()
     if not all(map(math.isfinite, q)):
         raise ValueError("q_start must be finite")
-    Rd = R_TH.ravel().tolist()
-    pd = p_TH.tolist()
-    if not all(map(math.isfinite, Rd + pd)):
+    target = _target_floats(R_TH.ravel().tolist(), p_TH.tolist())
+    if target is None:
         return ArmIkSolution(
             q_start.copy(), IkStatus.NON_FINITE_TARGET, False, math.inf, math.inf, 0, False,
             bool(_at_limit(m, q_start)), 0.0, side,
         )
-
-    sign = m.axis_sign
-    lower, upper, middle, span = m.lower_list, m.upper_list, m.middle_list, m.span_list
-    kappa, band = params.null_space_gain, params.null_space_band
-    max_step, clamp = params.max_step, params.clamp_to_limits
-    sin, cos = math.sin, math.cos
-
-    R, p, frames = _forward(m, [g * sin(x) for g, x in zip(sign, q)], [cos(x) for x in q])
-    dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
-    converged = False
-    iterations = 0
-    w = 0.0
-    while iterations < params.max_iterations:
-        iterations += 1
-        J = _jacobian(p, frames)
-        Jt = np.array(J)
-        A = Jt @ Jt.T
-        w = math.sqrt(max(np.linalg.det(A), 0.0))
-        if w < params.damping_onset:  # else λ = 0 and A is safely positive definite
-            A.flat[::7] += _damping_one(w, params)
-        # k on the joint with the smallest normalized margin.
-        margins = [min(x - lo, hi - x) / sp for x, lo, hi, sp in zip(q, lower, upper, span)]
-        i = margins.index(min(margins))
-        depth = band - margins[i]
-        k = 0.0 if depth <= 0.0 else kappa * depth * (span[i] if q[i] < middle[i] else -span[i])
-        # dθ = k + J#(dx − J k), which equals J# dx + (I − J# J) k.
-        dq = (Jt.T @ np.linalg.solve(A, [e - k * row[i] for e, row in zip(dx, J)])).tolist()
-        dq[i] += k
-        largest = max(map(abs, dq))
-        if not math.isfinite(largest):  # an absurdly distant (finite) target
-            break
-        scale = max_step / largest if largest > max_step else 1.0
-        q = [x + scale * d for x, d in zip(q, dq)]
-        if clamp:
-            q = [min(max(x, lo), hi) for x, lo, hi in zip(q, lower, upper)]
-        R, p, frames = _forward(m, [g * sin(x) for g, x in zip(sign, q)], [cos(x) for x in q])
-        dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
-        converged = pos_err < params.position_tolerance and rot_err < params.rotation_tolerance
-        if converged:
-            break
-
-    singular = w < params.singular_manipulability
-    if singular:
-        status = IkStatus.SINGULAR
-    elif converged:
-        status = IkStatus.CONVERGED
-    else:
-        status = IkStatus.NOT_CONVERGED
-    at_limit = any(x <= lo + _AT_LIMIT_TOL or x >= hi - _AT_LIMIT_TOL for x, lo, hi in zip(q, lower, upper))
+    s = _solve_one(m, side, target[0], target[1], q, params)
+    at_limit = any(
+        x <= lo + _AT_LIMIT_TOL or x >= hi - _AT_LIMIT_TOL for x, lo, hi in zip(s.q, m.lower_list, m.upper_list)
+    )
     return ArmIkSolution(
-        np.array(q), status, converged, pos_err, rot_err, iterations, singular, at_limit, w, side
+        np.array(s.q), s.status, s.converged, s.position_error, s.rotation_error, s.iterations, s.singular,
+        at_limit, s.manipulability, side,
     )
 
 
@@ -658,17 +743,108 @@ def arm_command(
     q_prev = np.asarray(q_previous_command, dtype=float)
     if q_prev.shape != (7,) or not np.isfinite(q_prev).all():
         raise ValueError("q_previous_command must be a finite (7,) array")
-    if solution.ok:
-        m = _check_side(solution.side)
-        v = np.clip((solution.q - q_prev) / dt, -m.velocity, m.velocity)
-        return ArmCommand(solution.q, v, ArmStatus.OK, False)
+    m = _check_side(solution.side)
+    q_meas = np.asarray(q_measured, dtype=float)
+    v_meas = np.asarray(v_measured, dtype=float)
+    if not solution.ok and mode is EmergencyMode.LIMP and (q_meas.shape != (7,) or v_meas.shape != (7,)):
+        raise ValueError("q_measured and v_measured must be (7,) arrays")
+    q, v, status, engaged = _command(
+        mode, m, solution.ok, solution.q.tolist(), q_prev.tolist(), q_meas.ravel().tolist(),
+        v_meas.ravel().tolist(), dt, previous_status,
+    )
+    return ArmCommand(np.array(q), np.array(v), status, engaged)
+
+
+def _command(mode, m, solve_ok, q_solution, q_prev, q_meas, v_meas, dt, previous_status):
+    """The rule of :func:`arm_command` on plain floats (lists of seven), for
+    arguments already checked: (q, v, status, engaged)."""
+    if solve_ok:
+        v = [min(max((a - b) / dt, -c), c) for a, b, c in zip(q_solution, q_prev, m.velocity_list)]
+        return q_solution, v, ArmStatus.OK, False
     engaged = previous_status == ArmStatus.OK
     if mode is EmergencyMode.LIMP:
-        q_meas = np.asarray(q_measured, dtype=float)
-        v_meas = np.asarray(v_measured, dtype=float)
-        if q_meas.shape != (7,) or v_meas.shape != (7,):
-            raise ValueError("q_measured and v_measured must be (7,) arrays")
-        if np.isfinite(q_meas).all() and np.isfinite(v_meas).all():
-            return ArmCommand(q_meas.copy(), v_meas.copy(), ArmStatus.LIMP, engaged)
-        return ArmCommand(q_prev.copy(), np.zeros(7), ArmStatus.LIMP, engaged)
-    return ArmCommand(q_prev.copy(), np.zeros(7), ArmStatus.RELEASED, engaged)
+        if all(map(math.isfinite, q_meas)) and all(map(math.isfinite, v_meas)):
+            return list(q_meas), list(v_meas), ArmStatus.LIMP, engaged
+        return list(q_prev), [0.0] * 7, ArmStatus.LIMP, engaged
+    return list(q_prev), [0.0] * 7, ArmStatus.RELEASED, engaged
+
+
+# ---------------------------------------------------------------------------
+# A control tick: every arm's solve and command in one call
+# ---------------------------------------------------------------------------
+
+
+class ArmRequest(NamedTuple):
+    """One arm's inputs to :func:`arm_commands_tick`, as plain floats.
+
+    side: ``"l"`` or ``"r"``. mode: its :class:`EmergencyMode`.
+    R_TH: nine floats, the target orientation R_TH* of H in the torso frame
+        T, row-major. p_TH: three floats, the target position p_TH* (m), in T.
+    q_previous: seven floats, last tick's commanded angles (rad); the solve
+        starts from them.
+    q_measured, v_measured: seven floats each, this arm's encoder angles
+        (rad) and velocities (rad/s).
+    previous_status: last tick's :class:`ArmStatus`.
+    """
+
+    side: str
+    mode: EmergencyMode
+    R_TH: Sequence[float]
+    p_TH: Sequence[float]
+    q_previous: Sequence[float]
+    q_measured: Sequence[float]
+    v_measured: Sequence[float]
+    previous_status: ArmStatus = ArmStatus.OK
+
+
+class ArmTick(NamedTuple):
+    """One arm's result of :func:`arm_commands_tick`.
+
+    q, v: seven floats each, the desired angles (rad) and velocities (rad/s),
+        as :attr:`ArmCommand.q` and :attr:`ArmCommand.v`.
+    status, engaged: as in :class:`ArmCommand`.
+    ik_status: the :class:`IkStatus` of this tick's solve.
+    """
+
+    q: list[float]
+    v: list[float]
+    status: ArmStatus
+    engaged: bool
+    ik_status: IkStatus
+
+
+def arm_commands_tick(
+    requests: Sequence[ArmRequest], dt: float, params: ArmIkParams = ArmIkParams()
+) -> list[ArmTick]:
+    """The arms' PD set-points for one control tick.
+
+    For each request this is exactly ``arm_command(mode, solve_arm_ik(side,
+    R_TH, p_TH, q_previous, params), q_previous, q_measured, v_measured, dt,
+    previous_status)``: the same steps, emergency modes and latching. It
+    takes and returns plain floats and builds no result dataclasses, whose
+    conversions and checks cost as much as the solve itself at 1 kHz.
+    """
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive, got {dt!r}")
+    out = []
+    for r in requests:
+        if not isinstance(r.mode, EmergencyMode):
+            raise ValueError(f"mode must be an EmergencyMode, got {r.mode!r}")
+        m = _check_side(r.side)
+        q_prev = list(r.q_previous)
+        if len(q_prev) != 7 or not all(map(math.isfinite, q_prev)):
+            raise ValueError("q_previous must be seven finite floats")
+        if len(r.q_measured) != 7 or len(r.v_measured) != 7:
+            raise ValueError("q_measured and v_measured must be seven floats each")
+        target = _target_floats(r.R_TH, r.p_TH)
+        if target is None:
+            ik_status, q_solution = IkStatus.NON_FINITE_TARGET, q_prev
+        else:
+            s = _solve_one(m, r.side, target[0], target[1], q_prev, params)
+            ik_status, q_solution = s.status, s.q
+        q, v, status, engaged = _command(
+            r.mode, m, ik_status == IkStatus.CONVERGED, q_solution, q_prev, r.q_measured, r.v_measured,
+            dt, r.previous_status,
+        )
+        out.append(ArmTick(q, v, status, engaged, ik_status))
+    return out

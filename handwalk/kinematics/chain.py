@@ -169,9 +169,10 @@ def axis_chain_forward(axis, axis_sign, offsets, p_tip, s, c):
     axes, origins = [], []
     for i in range(len(axis)):
         ox, oy, oz = offsets[i]
-        px = px + r00 * ox + r01 * oy + r02 * oz
-        py = py + r10 * ox + r11 * oy + r12 * oz
-        pz = pz + r20 * ox + r21 * oy + r22 * oz
+        if ox or oy or oz:  # skipped for intersecting axes, about half the joints
+            px = px + r00 * ox + r01 * oy + r02 * oz
+            py = py + r10 * ox + r11 * oy + r12 * oz
+            pz = pz + r20 * ox + r21 * oy + r22 * oz
         si, ci, a, g = s[i], c[i], axis[i], axis_sign[i]
         if a == 0:
             r01, r02 = ci * r01 + si * r02, ci * r02 - si * r01
