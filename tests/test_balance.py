@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from handwalk.kinematics.rotations import rot_x, rot_y
-from handwalk.walking.balance import GRAVITY, ComplianceGains, compliance_step, lean_of
+from handwalk.walking.balance import GRAVITY, ComplianceGains, compliance_step, compliance_step_scalar, lean_of
 
 G = ComplianceGains(mass_ratio=1.5, damping_ratio=1.0, stiffness=2.0, k_tilt=1.0, limit_m=0.03)
 H = 0.72
@@ -79,3 +79,18 @@ def test_forward_zmp_error_moves_the_torso_back():
 def test_unstable_gains_are_rejected():
     with pytest.raises(ValueError):
         ComplianceGains(mass_ratio=0.9)
+
+
+def test_plain_float_step_equals_the_array_step():
+    """compliance_step_scalar takes exactly compliance_step's steps, clamped
+    or not, over a long run with a varying error and lean."""
+    rng = np.random.default_rng(3)
+    d, r = np.zeros(2), np.zeros(2)
+    ds, rs = (0.0, 0.0), (0.0, 0.0)
+    for k in range(3000):
+        e = rng.normal(0.0, 0.05, 2) + (0.2 if k < 1000 else 0.0)
+        lean = rng.normal(0.0, 0.01, 2)
+        d, r = compliance_step(d, r, e, lean, H, DT, G)
+        ds, rs = compliance_step_scalar(ds, rs, tuple(e), tuple(lean), H, DT, G)
+        assert ds == tuple(d) and rs == tuple(r)
+    assert abs(d[0]) < G.limit_m

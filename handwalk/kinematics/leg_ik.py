@@ -19,7 +19,8 @@ Branches: knee ≥ 0 (knee forward); ankle roll and hip roll in [−π/2, π/2],
 which contain their joint ranges. Joint limits are not applied.
 
 Everything is vectorized over a leading batch shape, and one sample runs on
-plain floats (the 1 kHz compensator calls it twice a tick).
+plain floats; :func:`solve_leg_ik_scalar` takes and returns plain floats
+for the 1 kHz compensator, which calls it twice a tick.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import numpy as np
 
 from handwalk.model import spec
 
-__all__ = ["LegIkSolution", "solve_leg_ik", "hip_centre"]
+__all__ = ["LegIkSolution", "solve_leg_ik", "solve_leg_ik_scalar", "hip_centre"]
 
 _THIGH = spec.THIGH
 _SHIN = spec.SHIN
@@ -151,12 +152,10 @@ def solve_leg_ik(side: str, R_TF: np.ndarray, p_TF: np.ndarray) -> LegIkSolution
         raise ValueError(f"expected R_TF (..., 3, 3) and p_TF (..., 3), got {R_TF.shape} and {p_TF.shape}")
 
     if R_TF.ndim == 2 and p_TF.ndim == 1:
-        R = R_TF.ravel().tolist()
-        p = p_TF.tolist()
-        if not all(map(math.isfinite, R + p)):
+        one = solve_leg_ik_scalar(side, R_TF.ravel().tolist(), p_TF.tolist())
+        if one is None:
             return LegIkSolution(np.zeros(6), np.bool_(False))
-        q, cos_knee = _leg_angles(_Floats, y_hip, R, p)
-        return LegIkSolution(np.array(q), np.bool_(cos_knee <= 1.0))
+        return LegIkSolution(np.array(one[0]), np.bool_(one[1]))
 
     try:
         batch = np.broadcast_shapes(R_TF.shape[:-2], p_TF.shape[:-1])
@@ -174,3 +173,25 @@ def solve_leg_ik(side: str, R_TF: np.ndarray, p_TF: np.ndarray) -> LegIkSolution
     q, cos_knee = _leg_angles(_Arrays, y_hip, R, p)
     q = np.where(finite[..., None], np.stack(q, axis=-1), 0.0)
     return LegIkSolution(q, (cos_knee <= 1.0) & finite)
+
+
+def solve_leg_ik_scalar(side: str, R_TF, p_TF) -> tuple[tuple[float, ...], bool] | None:
+    """:func:`solve_leg_ik` of one sample on plain floats.
+
+    R_TF: nine floats, the sole orientation in the torso frame T, row-major.
+    p_TF: three floats, the sole position in T (m).
+
+    Returns the six joint angles (rad, :data:`spec.LEG_JOINTS` order) and
+    whether the target is reachable (see :class:`LegIkSolution`), or None
+    for a target that is not finite, which must not be commanded. It skips
+    the array conversions of :func:`solve_leg_ik`, about half of its cost.
+    """
+    y_hip = _side_sign(side) * spec.HIP_Y
+    R = list(R_TF)
+    p = list(p_TF)
+    if len(R) != 9 or len(p) != 3:
+        raise ValueError(f"expected nine rotation and three position entries, got {len(R)} and {len(p)}")
+    if not all(map(math.isfinite, R + p)):
+        return None
+    q, cos_knee = _leg_angles(_Floats, y_hip, R, p)
+    return q, cos_knee <= 1.0

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
 
 import numpy as np
@@ -28,18 +29,17 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.kinematics.arm_ik import (
     ArmIkParams,
+    ArmRequest,
     ArmStatus,
     EmergencyMode,
-    arm_command,
-    solve_arm_ik,
+    arm_commands_tick,
 )
-from handwalk.kinematics.leg_ik import solve_leg_ik
-from handwalk.kinematics.rotations import rot_z
+from handwalk.kinematics.leg_ik import solve_leg_ik_scalar
 from handwalk.model import robot as robot_model
 from handwalk.model.spec import SIDES
 from handwalk.systems import tick_timer
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT, POSE_SIZE
-from handwalk.walking.balance import ComplianceGains, compliance_step, lean_of
+from handwalk.walking.balance import ComplianceGains, compliance_step_scalar
 
 log = logging.getLogger(__name__)
 
@@ -90,6 +90,9 @@ class CompensatorSettings:
 # Counter slots in the "counters" state.
 REJECTED, EMERGENCIES_L, EMERGENCIES_R, STATUS_L, STATUS_R = range(5)
 
+_ARM_STATUS = {int(status): status for status in ArmStatus}  # a lookup is cheaper than ArmStatus(x)
+_ARM_ZEROS = (0.0,) * 7
+
 
 class BalanceCompensator(LeafSystem):
     """Inputs
@@ -114,16 +117,20 @@ class BalanceCompensator(LeafSystem):
         q0 = robot_model.nominal_joint_angles() if initial_joints is None else np.asarray(initial_joints)
         n = robot_model.NUM_JOINTS
         self._n = n
-        self._leg = robot_model.LEG
-        self._arm = robot_model.ARM
+        self._leg = {side: _as_slice(robot_model.LEG[side]) for side in SIDES}
+        self._arm = {side: _as_slice(robot_model.ARM[side]) for side in SIDES}
+        self._hand_slot = [(HAND_SLOT[side].start, HAND_SLOT[side].start + 9) for side in SIDES]
         self._q_fixed = q0.copy()  # neck and grippers hold their posture
+        # RELEASE never reads the encoders: without a LIMP arm the tick skips
+        # evaluating them and hands the solve zeros instead.
+        self._reads_encoders = EmergencyMode.LIMP in settings.emergency
 
-        self._ref = self.DeclareVectorInputPort("reference", REF.size).get_index()
-        self._hands = self.DeclareVectorInputPort("desired_hand_poses", HAND_COMMAND_SIZE).get_index()
-        self._enc_q = self.DeclareVectorInputPort("joint_positions", n).get_index()
-        self._enc_v = self.DeclareVectorInputPort("joint_velocities", n).get_index()
-        self._torso = self.DeclareVectorInputPort("torso_pose", POSE_SIZE).get_index()
-        self._zmp = self.DeclareVectorInputPort("measured_zmp", 2).get_index()
+        self._ref = self.DeclareVectorInputPort("reference", REF.size)
+        self._hands = self.DeclareVectorInputPort("desired_hand_poses", HAND_COMMAND_SIZE)
+        self._enc_q = self.DeclareVectorInputPort("joint_positions", n)
+        self._enc_v = self.DeclareVectorInputPort("joint_velocities", n)
+        self._torso = self.DeclareVectorInputPort("torso_pose", POSE_SIZE)
+        self._zmp = self.DeclareVectorInputPort("measured_zmp", 2)
 
         self._cmd = self.DeclareDiscreteState(BasicVector(np.concatenate([q0, np.zeros(n)])))
         self._hand_target = self.DeclareDiscreteState(HAND_COMMAND_SIZE)
@@ -141,79 +148,100 @@ class BalanceCompensator(LeafSystem):
 
     # -- ports --------------------------------------------------------------
     def reference_input(self):
-        return self.get_input_port(self._ref)
+        return self._ref
 
     def hands_input(self):
-        return self.get_input_port(self._hands)
+        return self._hands
 
     # -- the tick -----------------------------------------------------------
     def _tick(self, context, discrete_state):
+        """One 1 ms tick, on plain floats: numpy costs microseconds per call
+        on 2- and 3-vectors, more than their arithmetic.
+
+        Every state group is read from and written into ``discrete_state``
+        in place: Drake hands a discrete update the current values, so
+        nothing is copied (the histogram alone has 502 bins)."""
         start = time.perf_counter()
         s = self._s
-        ref = self.get_input_port(self._ref).Eval(context)
-        hands_in = self.get_input_port(self._hands).Eval(context)
-        q_meas = self.get_input_port(self._enc_q).Eval(context)
-        torso = self.get_input_port(self._torso).Eval(context)
-
-        cmd_old = context.get_discrete_state(self._cmd).get_value()
-        counters = context.get_discrete_state(self._counters).get_value().copy()
-        primed = context.get_discrete_state(self._primed).get_value()[0] > 0.0
+        n = self._n
+        dt = CONTROL_PERIOD_S
+        cmd = discrete_state.get_mutable_value(self._cmd)
+        counters = discrete_state.get_mutable_value(self._counters)
+        primed_value = discrete_state.get_mutable_value(self._primed)
+        primed = primed_value[0] > 0.0
+        q = cmd[:n].tolist()  # last tick's command; updated below
+        q_prev = q[:]
+        ref = self._ref.Eval(context).tolist()
 
         # 1. The hand command, rejected at the port if it is not finite.
-        hands = context.get_discrete_state(self._hand_target).get_value().copy()
-        if np.all(np.isfinite(hands_in)):
-            hands[:] = hands_in
+        hands_in = self._hands.Eval(context)
+        hand_target = discrete_state.get_mutable_value(self._hand_target)
+        hands = hands_in.tolist()
+        if all(map(math.isfinite, hands)):
+            hand_target[:] = hands_in
         elif primed:
             counters[REJECTED] += 1
+            hands = hand_target.tolist()
         else:
             raise ValueError("the first hand command is not finite; there is nothing to hold")
 
         # 2. Balance: the horizontal torso offset.
-        offset = context.get_discrete_state(self._offset).get_value()
-        offset_rate = context.get_discrete_state(self._offset_rate).get_value()
-        R_WT_est = torso[:9].reshape(3, 3)
-        p_WT_est = torso[9:12]
+        torso = self._torso.Eval(context).tolist()
+        R_WT_est, p_WT_est = torso[:9], torso[9:12]
+        offset_value = discrete_state.get_mutable_value(self._offset)
+        offset = offset_value.tolist()
         if s.feedback:
-            zmp = self.get_input_port(self._zmp).Eval(context)
-            offset, offset_rate = compliance_step(
+            rate_value = discrete_state.get_mutable_value(self._offset_rate)
+            zmp_x, zmp_y = self._zmp.Eval(context).tolist()
+            # The lean (lean_of) is the x, y of the torso z axis: R_WT[0:2, 2].
+            offset, rate = compliance_step_scalar(
                 offset,
-                offset_rate,
-                zmp - ref[REF.zmp],
-                lean_of(R_WT_est),
-                ref[REF.torso_p][2],
-                CONTROL_PERIOD_S,
+                rate_value.tolist(),
+                (zmp_x - ref[REF.zmp.start], zmp_y - ref[REF.zmp.start + 1]),
+                (R_WT_est[2], R_WT_est[5]),
+                ref[REF.torso_p.start + 2],
+                dt,
                 s.gains,
             )
+            offset_value[:] = offset
+            rate_value[:] = rate
 
         # 3. Legs: feet at their world reference, torso at reference + offset.
-        R_WT = rot_z(ref[REF.torso_yaw])
-        p_WT = ref[REF.torso_p].copy()
-        p_WT[:2] += offset
-        q = cmd_old[: self._n].copy()
-        q_prev = q.copy()
+        yaw_T = ref[REF.torso_yaw]
+        c_T, s_T = math.cos(yaw_T), math.sin(yaw_T)
+        x_T = ref[REF.torso_p.start] + offset[0]
+        y_T = ref[REF.torso_p.start + 1] + offset[1]
+        z_T = ref[REF.torso_p.start + 2]
         for k, side in enumerate(SIDES):
-            R_TF = R_WT.T @ rot_z(ref[REF.foot_yaw[k]])
-            p_TF = R_WT.T @ (ref[REF.foot_p[k]] - p_WT)
-            leg = solve_leg_ik(side, R_TF, p_TF)
+            # X_TF = X_WT⁻¹ X_WF with R_WT = Rz(yaw_T), R_WF = Rz(yaw_F).
+            yaw = ref[REF.foot_yaw[k]] - yaw_T
+            c, sn = math.cos(yaw), math.sin(yaw)
+            f = REF.foot_p[k].start
+            dx, dy, dz = ref[f] - x_T, ref[f + 1] - y_T, ref[f + 2] - z_T
+            leg = solve_leg_ik_scalar(
+                side, (c, -sn, 0.0, sn, c, 0.0, 0.0, 0.0, 1.0), (c_T * dx + s_T * dy, c_T * dy - s_T * dx, dz)
+            )
             # An over-stretched leg comes back straight and aimed at the
             # target, which is safe to command; a non-finite one does not.
-            if leg.reachable or np.all(np.isfinite(p_TF)):
-                q[self._leg[side]] = leg.q
+            if leg is not None:
+                q[self._leg[side]] = leg[0]
 
         # 4. Arms: hands at the input, from the dead-reckoned torso pose.
-        v = (q - q_prev) / CONTROL_PERIOD_S if primed else np.zeros(self._n)
-        v_meas = self.get_input_port(self._enc_v).Eval(context)
+        v = [(a - b) / dt for a, b in zip(q, q_prev)] if primed else [0.0] * n
+        if self._reads_encoders:
+            q_meas = self._enc_q.Eval(context).tolist()
+            v_meas = self._enc_v.Eval(context).tolist()
+        requests = []
         for k, side in enumerate(SIDES):
-            R_WH = hands[HAND_SLOT[side]][:9].reshape(3, 3)
-            p_WH = hands[HAND_SLOT[side]][9:12]
-            R_TH = R_WT_est.T @ R_WH
-            p_TH = R_WT_est.T @ (p_WH - p_WT_est)
+            R_TH, p_TH = _in_torso(R_WT_est, p_WT_est, hands, *self._hand_slot[k])
             cols = self._arm[side]
-            sol = solve_arm_ik(side, R_TH, p_TH, q_prev[cols], s.arm_ik)
-            arm = arm_command(
-                s.emergency[k], sol, q_prev[cols], q_meas[cols], v_meas[cols],
-                CONTROL_PERIOD_S, ArmStatus(int(counters[STATUS_L + k])),
-            )
+            requests.append(ArmRequest(
+                side, s.emergency[k], R_TH, p_TH, q_prev[cols],
+                q_meas[cols] if self._reads_encoders else _ARM_ZEROS,
+                v_meas[cols] if self._reads_encoders else _ARM_ZEROS,
+                _ARM_STATUS[int(counters[STATUS_L + k])],
+            ))
+        for k, (side, arm) in enumerate(zip(SIDES, arm_commands_tick(requests, dt, s.arm_ik))):
             if arm.engaged:
                 counters[EMERGENCIES_L + k] += 1
                 log.warning(
@@ -221,17 +249,37 @@ class BalanceCompensator(LeafSystem):
                     context.get_time(), side, s.emergency[k].value,
                 )
             counters[STATUS_L + k] = float(arm.status)
+            cols = self._arm[side]
             q[cols] = arm.q
-            v[cols] = arm.v if primed else 0.0
+            v[cols] = arm.v if primed else _ARM_ZEROS
 
         # 5. Desired joint state for the servos.
-        discrete_state.set_value(self._cmd, np.concatenate([q, v]))
-        discrete_state.set_value(self._hand_target, hands)
-        discrete_state.set_value(self._offset, offset)
-        discrete_state.set_value(self._offset_rate, offset_rate)
-        discrete_state.set_value(self._primed, [1.0])
+        cmd[:n] = q
+        cmd[n:] = v
+        primed_value[0] = 1.0
+        timing = discrete_state.get_mutable_value(self._timing)
+        timing[tick_timer.bin_of((time.perf_counter() - start) * 1e6)] += 1
 
-        hist = context.get_discrete_state(self._timing).get_value().copy()
-        hist[tick_timer.bin_of((time.perf_counter() - start) * 1e6)] += 1
-        discrete_state.set_value(self._timing, hist)
-        discrete_state.set_value(self._counters, counters)
+
+def _as_slice(columns: np.ndarray) -> slice:
+    """Contiguous joint columns as a slice, which plain lists index cheaply."""
+    first, last = int(columns[0]), int(columns[-1])
+    if list(columns) != list(range(first, last + 1)):
+        raise ValueError(f"joint columns {columns} are not contiguous")
+    return slice(first, last + 1)
+
+
+def _in_torso(R_WT, p_WT, hands, r0, p0):
+    """X_TH = X_WT⁻¹ X_WH on plain floats: R_TH (nine, row-major) and p_TH
+    (three, m) of the hand pose stored at hands[r0:r0 + 12]."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = R_WT
+    h = hands[r0:r0 + 9]
+    # R_TH = R_WTᵀ R_WH: row i of R_TH is column i of R_WT times R_WH.
+    R_TH = [
+        a0 * h[j] + a1 * h[j + 3] + a2 * h[j + 6]
+        for a0, a1, a2 in ((a00, a10, a20), (a01, a11, a21), (a02, a12, a22))
+        for j in range(3)
+    ]
+    dx, dy, dz = hands[p0] - p_WT[0], hands[p0 + 1] - p_WT[1], hands[p0 + 2] - p_WT[2]
+    p_TH = [a00 * dx + a10 * dy + a20 * dz, a01 * dx + a11 * dy + a21 * dz, a02 * dx + a12 * dy + a22 * dz]
+    return R_TH, p_TH

@@ -99,3 +99,29 @@ def compliance_step(
     offset = np.clip(offset, -gains.limit_m, gains.limit_m)
     rate = np.where(clamped, 0.0, rate)
     return offset, rate
+
+
+def compliance_step_scalar(
+    offset: tuple[float, float],
+    rate: tuple[float, float],
+    zmp_error: tuple[float, float],
+    lean: tuple[float, float],
+    torso_height: float,
+    dt: float,
+    gains: ComplianceGains,
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """:func:`compliance_step` on plain floats, (x, y) pairs in and out, for
+    the 1 kHz compensator: the same arithmetic without the dozen numpy calls
+    on 2-vectors that cost more than the arithmetic itself."""
+    M, D, K = gains.coefficients(torso_height)
+    limit = gains.limit_m
+    new_offset, new_rate = [], []
+    for d, r, e, lam in zip(offset, rate, zmp_error, lean):
+        push = -GRAVITY * (e + gains.k_tilt * torso_height * lam)
+        r = r + dt * ((push - D * r - K * d) / M)
+        d = d + dt * r
+        if abs(d) > limit:  # clamped: the rate is zeroed, as in compliance_step
+            d, r = min(max(d, -limit), limit), 0.0
+        new_offset.append(d)
+        new_rate.append(r)
+    return (new_offset[0], new_offset[1]), (new_rate[0], new_rate[1])
