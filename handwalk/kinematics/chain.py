@@ -225,10 +225,16 @@ class AxisChain:
     def forward_one(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Tip pose ``R (3, 3)``, ``p (3,)`` in the base frame for one sample
         of joint angles, on plain floats (a few µs)."""
+        R9, p = self.forward_floats(q)
+        return np.array(R9).reshape(3, 3), np.array(p)
+
+    def forward_floats(self, q) -> tuple[tuple[float, ...], tuple[float, float, float]]:
+        """:meth:`forward_one` as plain floats: R (nine, row-major) and p
+        (three), for callers that go on computing on floats."""
         s = [g * math.sin(x) for g, x in zip(self.axis_sign, q)]
         c = [math.cos(x) for x in q]
         R9, p, _ = axis_chain_forward(self.axis, self.axis_sign, self.offsets, self.p_tip, s, c)
-        return np.array(R9).reshape(3, 3), np.array(p)
+        return R9, p
 
 
 @functools.cache

@@ -10,6 +10,10 @@ where S is the support sole frame and p_TS the sole position in the torso
 frame from leg forward kinematics. At touchdown the landing foot becomes the
 support foot; its footprint is where the chain currently puts it, flattened
 onto the level ground (the paper assumes a level plane).
+
+Each function has a ``_scalar`` twin on plain floats (rotations as nine
+floats, row-major) for the 1 kHz estimator, where numpy's per-call cost on
+3-vectors exceeds the arithmetic.
 """
 
 from __future__ import annotations
@@ -60,3 +64,49 @@ def support_after(
     if f_other > threshold and f_other > f_support:
         return other
     return support
+
+
+def quaternion_rotation(wxyz) -> tuple[float, ...]:
+    """R (nine floats, row-major) of the quaternion (w, x, y, z), normalized
+    first (an IMU reading is unit only up to rounding and noise). A zero or
+    non-finite quaternion gives NaNs."""
+    w, x, y, z = wxyz
+    n2 = w * w + x * x + y * y + z * z
+    s = 2.0 / n2 if n2 > 0.0 else math.nan  # 2/|q|² normalizes all the products at once
+    xx, yy, zz = s * x * x, s * y * y, s * z * z
+    xy, xz, yz = s * x * y, s * x * z, s * y * z
+    wx, wy, wz = s * w * x, s * w * y, s * w * z
+    return (
+        1.0 - yy - zz, xy - wz, xz + wy,
+        xy + wz, 1.0 - xx - zz, yz - wx,
+        xz - wy, yz + wx, 1.0 - xx - yy,
+    )
+
+
+def sole_in_torso_scalar(side: str, leg_angles) -> tuple[tuple[float, ...], tuple[float, float, float]]:
+    """:func:`sole_in_torso` on plain floats: R_TS (nine) and p_TS (three)."""
+    return leg_axis_chain(side).forward_floats(leg_angles)
+
+
+def torso_from_support_scalar(R_WT, footprint, p_TS) -> tuple[float, float, float]:
+    """:func:`torso_from_support` on plain floats."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R_WT
+    x, y, z = p_TS
+    return (
+        footprint[0] - (r00 * x + r01 * y + r02 * z),
+        footprint[1] - (r10 * x + r11 * y + r12 * z),
+        0.0 - (r20 * x + r21 * y + r22 * z),
+    )
+
+
+def footprint_of_scalar(R_WT, p_WT, R_TS, p_TS) -> tuple[float, float, float]:
+    """:func:`footprint_of` on plain floats."""
+    r00, r01, r02, r10, r11, r12, _, _, _ = R_WT
+    x, y, z = p_TS
+    # The yaw needs only the first column of R_WS = R_WT R_TS.
+    c0, c1, c2 = R_TS[0], R_TS[3], R_TS[6]
+    return (
+        p_WT[0] + r00 * x + r01 * y + r02 * z,
+        p_WT[1] + r10 * x + r11 * y + r12 * z,
+        math.atan2(r10 * c0 + r11 * c1 + r12 * c2, r00 * c0 + r01 * c1 + r02 * c2),
+    )

@@ -7,17 +7,17 @@ normal forces. See :mod:`handwalk.kinematics.dead_reckoning` for the math.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.kinematics.dead_reckoning import (
-    footprint_of,
-    sole_in_torso,
+    footprint_of_scalar,
+    quaternion_rotation,
+    sole_in_torso_scalar,
     support_after,
-    torso_from_support,
+    torso_from_support_scalar,
 )
 from handwalk.model import robot as robot_model
-from handwalk.systems.hand_pose_vector import POSE_SIZE, pack_pose
+from handwalk.systems.hand_pose_vector import POSE_SIZE
 
 CONTROL_PERIOD_S = 1e-3
 SIDE_CODE = {"l": 0.0, "r": 1.0}
@@ -45,11 +45,17 @@ class DeadReckoningEstimator(LeafSystem):
         super().__init__()
         self.set_name("estimator")
         n = robot_model.NUM_JOINTS
-        self._leg = robot_model.LEG
+        # Contiguous leg columns as slices, which plain lists index cheaply.
+        self._leg = {}
+        for side in CODE_SIDE:
+            cols = [int(c) for c in robot_model.LEG[side]]
+            if cols != list(range(cols[0], cols[-1] + 1)):
+                raise ValueError(f"the {side} leg's joint columns {cols} are not contiguous")
+            self._leg[side] = slice(cols[0], cols[-1] + 1)
         self._threshold = float(touchdown_force_n)
-        self._q = self.DeclareVectorInputPort("joint_positions", n).get_index()
-        self._imu = self.DeclareVectorInputPort("imu_orientation", 4).get_index()
-        self._forces = self.DeclareVectorInputPort("foot_forces", 2).get_index()
+        self._q = self.DeclareVectorInputPort("joint_positions", n)
+        self._imu = self.DeclareVectorInputPort("imu_orientation", 4)
+        self._forces = self.DeclareVectorInputPort("foot_forces", 2)
         fp = np.asarray(initial_footprints, dtype=float).reshape(6)
         self._pose = self.DeclareDiscreteState(BasicVector(np.asarray(initial_torso_pose, dtype=float)))
         self._support = self.DeclareDiscreteState(BasicVector([SIDE_CODE[initial_support]]))
@@ -60,31 +66,33 @@ class DeadReckoningEstimator(LeafSystem):
         self.DeclareStateOutputPort("footprints", self._footprints)
 
     def _update(self, context, discrete_state):
-        q = self.get_input_port(self._q).Eval(context)
-        wxyz = self.get_input_port(self._imu).Eval(context)
-        f = self.get_input_port(self._forces).Eval(context)
-        R_WT = Quaternion(wxyz / np.linalg.norm(wxyz)).rotation()
-        old = CODE_SIDE[int(context.get_discrete_state(self._support).get_value()[0])]
-        footprints = context.get_discrete_state(self._footprints).get_value().reshape(2, 3).copy()
-        soles = {s: sole_in_torso(s, q[self._leg[s]]) for s in CODE_SIDE}
+        """One 1 ms update, on plain floats (numpy and Drake's Quaternion cost
+        more per call than the arithmetic on 3-vectors). The state is updated
+        in place: Drake hands a discrete update the current values."""
+        q = self._q.Eval(context).tolist()
+        R_WT = quaternion_rotation(self._imu.Eval(context).tolist())
+        f_left, f_right = self._forces.Eval(context).tolist()
+        support_value = discrete_state.get_mutable_value(self._support)
+        footprints_value = discrete_state.get_mutable_value(self._footprints)
+        old = CODE_SIDE[int(support_value[0])]
+        flat = footprints_value.tolist()
+        footprints = [flat[0:3], flat[3:6]]
+        soles = {s: sole_in_torso_scalar(s, q[self._leg[s]]) for s in CODE_SIDE}
 
-        support = support_after(old, f[0], f[1], self._threshold)
+        support = support_after(old, f_left, f_right, self._threshold)
         if support != old:
             # Touchdown: the new support footprint is where the chain from the
             # old support foot puts it now.
-            R_TS, p_TS = soles[old]
-            p_WT = torso_from_support(R_WT, footprints[CODE_SIDE.index(old)], p_TS)
-            R_TN, p_TN = soles[support]
-            footprints[CODE_SIDE.index(support)] = footprint_of(R_WT, p_WT, R_TN, p_TN)
+            p_WT = torso_from_support_scalar(R_WT, footprints[CODE_SIDE.index(old)], soles[old][1])
+            footprints[CODE_SIDE.index(support)] = footprint_of_scalar(R_WT, p_WT, *soles[support])
 
         k = CODE_SIDE.index(support)
-        p_WT = torso_from_support(R_WT, footprints[k], soles[support][1])
-        swing = CODE_SIDE[1 - k]
-        footprints[1 - k] = footprint_of(R_WT, p_WT, *soles[swing])
+        p_WT = torso_from_support_scalar(R_WT, footprints[k], soles[support][1])
+        footprints[1 - k] = footprint_of_scalar(R_WT, p_WT, *soles[CODE_SIDE[1 - k]])
 
-        discrete_state.set_value(self._pose, pack_pose(R_WT, p_WT))
-        discrete_state.set_value(self._support, [SIDE_CODE[support]])
-        discrete_state.set_value(self._footprints, footprints.reshape(6))
+        discrete_state.get_mutable_value(self._pose)[:] = (*R_WT, *p_WT)
+        support_value[0] = SIDE_CODE[support]
+        footprints_value[:] = (*footprints[0], *footprints[1])
 
     @staticmethod
     def pose_size() -> int:
