@@ -298,15 +298,22 @@ def measured_zmp(
     on plain floats because numpy costs microseconds per call on 3-vectors.
     """
     readings = np.asarray(readings_S, dtype=float).reshape(-1, 6).tolist()
-    rotations = np.asarray(R_WF, dtype=float).reshape(-1, 3, 3).tolist()
+    rotations = np.asarray(R_WF, dtype=float).reshape(-1, 9).tolist()
     positions = np.asarray(p_WF, dtype=float).reshape(-1, 3).tolist()
     if not len(readings) == len(rotations) == len(positions) == len(feet):
         raise ValueError("measured_zmp needs one reading, one pose and one geometry per foot")
+    p_WZ, f_z, normals = _zmp_floats(readings, rotations, positions, feet, min_normal_force)
+    return np.array(p_WZ), f_z, normals
+
+
+def _zmp_floats(readings, rotations, positions, feet, min_normal_force):
+    """:func:`measured_zmp` on plain floats: six floats per reading, nine
+    (row-major) per R_WF, three per p_WF; returns p_WZ as three floats."""
     f_x = f_y = f_z = tau_x = tau_y = 0.0
     weight = weighted_height = 0.0
     normals = []
     for (t0, t1, t2, f0, f1, f2), R, (p0, p1, p2), foot in zip(readings, rotations, positions, feet):
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
         # 1. The plate's weight in S: R_SW (0, 0, -m g) = -m g (z row of R_WF).
         mg = foot.plate_mass * GRAVITY
         g0, g1, g2 = -mg * r20, -mg * r21, -mg * r22
@@ -328,9 +335,10 @@ def measured_zmp(
             weight += F2
             weighted_height += F2 * p2
     if f_z < min_normal_force:
-        return np.mean(positions, axis=0), f_z, normals
+        n = len(positions)
+        return tuple(sum(p[i] for p in positions) / n for i in range(3)), f_z, normals
     h = weighted_height / weight
-    return np.array([(h * f_x - tau_y) / f_z, (tau_x + h * f_y) / f_z, h]), f_z, normals
+    return ((h * f_x - tau_y) / f_z, (tau_x + h * f_y) / f_z, h), f_z, normals
 
 
 # ---------------------------------------------------------------------------
@@ -525,22 +533,28 @@ class ZmpSensor(LeafSystem):
 
     def foot_poses(self, context) -> tuple[np.ndarray, np.ndarray]:
         """R_WF (2, 3, 3) and p_WF (2, 3) of the soles, from the input."""
-        v = self._feet.Eval(context)
+        R, p = self._foot_poses_floats(context)
+        return np.reshape(R, (2, 3, 3)), np.array(p)
+
+    def _foot_poses_floats(self, context):
+        """The soles' R_WF (nine floats each, row-major) and p_WF (three)."""
+        v = self._feet.Eval(context).tolist()
         if self._footprints:
             R, p = [], []
-            for x, y, yaw in v.reshape(2, 3).tolist():
+            for x, y, yaw in (v[0:3], v[3:6]):
                 c, s = math.cos(yaw), math.sin(yaw)
-                R.append(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
+                R.append((c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0))
                 p.append((x, y, 0.0))
-            return np.array(R), np.array(p)
-        poses = v.reshape(2, 12)
-        return poses[:, :9].reshape(2, 3, 3), poses[:, 9:]
+            return R, p
+        return [v[0:9], v[12:21]], [v[9:12], v[21:24]]
 
     def _calc(self, context, value):
-        R_WF, p_WF = self.foot_poses(context)
-        readings = [port.Eval(context) for port in self._ft]
-        p_WZ, f_total, normals = measured_zmp(readings, R_WF, p_WF, self._geometry, self._min_force)
-        value.set_value(np.array([*p_WZ.tolist(), f_total, *normals]))
+        # On plain floats and into the cached array in place: numpy calls on
+        # 3-vectors cost more than the arithmetic (about 10 µs a tick).
+        R_WF, p_WF = self._foot_poses_floats(context)
+        readings = [port.Eval(context).tolist() for port in self._ft]
+        p_WZ, f_total, normals = _zmp_floats(readings, R_WF, p_WF, self._geometry, self._min_force)
+        value.get_mutable_value()[:] = (*p_WZ, f_total, *normals)
 
 
 def _check_period(period_s) -> float:
