@@ -15,6 +15,7 @@ import dataclasses
 
 import numpy as np
 from pydrake.geometry import (
+    Box,
     CollisionFilterDeclaration,
     GeometrySet,
     HalfSpace,
@@ -47,7 +48,8 @@ class ModelError:
 
     mass_scale: every link's mass is multiplied by this.
     com_offset: added to every link's centre of mass, in its link frame (m).
-    torso_mass_kg: extra point mass added to the torso at ``torso_com_offset``.
+    torso_mass_kg: an extra payload on the torso (a 5 cm solid sphere) ...
+    torso_com_offset: ... centred here in the torso frame (m).
     gain_scale: every servo's Kp and Kd are multiplied by this.
     """
 
@@ -94,7 +96,9 @@ def apply_mass_error(plant: MultibodyPlant, plant_context, model: ModelInstanceI
             I_central * err.mass_scale,
         )
         if link.name == spec.ROOT_LINK and err.torso_mass_kg > 0.0:
-            M_new += SpatialInertia.PointMass(err.torso_mass_kg, np.asarray(err.torso_com_offset, dtype=float))
+            # A solid payload sphere of 5 cm radius centred at torso_com_offset.
+            payload = SpatialInertia.SolidSphereWithMass(err.torso_mass_kg, 0.05)
+            M_new += payload.Shift(-np.asarray(err.torso_com_offset, dtype=float))
         body.SetSpatialInertiaInBodyFrame(plant_context, M_new)
 
 
@@ -105,8 +109,10 @@ def add_ground(plant: MultibodyPlant, tilt_rpy: tuple[float, float] = (0.0, 0.0)
     props = ProximityProperties()
     AddContactMaterial(friction=GROUND_FRICTION, properties=props)
     plant.RegisterCollisionGeometry(plant.world_body(), X_WG, HalfSpace(), "ground", props)
+    # Meshcat draws no half-space, so the floor is shown as a thin slab.
+    X_WSlab = X_WG @ RigidTransform([0.0, 0.0, -0.01])
     plant.RegisterVisualGeometry(
-        plant.world_body(), X_WG, HalfSpace(), "ground_visual", np.array([0.82, 0.82, 0.80, 1.0])
+        plant.world_body(), X_WSlab, Box(12.0, 12.0, 0.02), "ground_visual", np.array([0.80, 0.80, 0.78, 1.0])
     )
 
 

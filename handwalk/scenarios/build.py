@@ -84,6 +84,9 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
             offset_m=np.asarray(h.offset_m),
             radius_m=h.radius_m if h.kind == "circle" else 0.0,
             period_s=h.period_s,
+            velocity_m_s=h.velocity_m_s if h.kind == "linear" else (0.0, 0.0, 0.0),
+            move_start_s=h.move_start_s,
+            move_duration_s=h.move_duration_s if h.kind == "linear" else 0.0,
         )
     )
     walking_systems = {}

@@ -133,6 +133,13 @@ def compute_metrics(scenario: Scenario, built: BuiltScenario, context, series: d
     return metrics
 
 
+def _aim_camera(meshcat, scenario: Scenario) -> None:
+    """A three-quarter view of where the robot will be, mid-run."""
+    w = scenario.walking
+    x_mid = 0.5 * w.num_steps * w.step_length_m if w.enabled else 0.0
+    meshcat.SetCameraPose(camera_in_world=[x_mid + 1.6, -2.0, 1.3], target_in_world=[x_mid, 0.0, 0.65])
+
+
 def run_scenario(scenario: Scenario, out_dir: str | Path | None, record: bool = True) -> RunResult:
     """Simulates ``scenario``; with ``out_dir``, writes metrics.json, the
     plots and (if ``record`` and the scenario asks for it) recording.html."""
@@ -141,6 +148,8 @@ def run_scenario(scenario: Scenario, out_dir: str | Path | None, record: bool = 
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
+    if meshcat is not None:
+        _aim_camera(meshcat, scenario)
     built, context, wall = simulate(scenario, meshcat)
     series = collect_series(built, context)
     metrics = compute_metrics(scenario, built, context, series, wall)

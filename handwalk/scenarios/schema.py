@@ -22,7 +22,7 @@ from pydrake.common.yaml import yaml_load_typed
 from handwalk.errors import ScenarioError
 from handwalk.model.plant import ModelError
 
-HAND_COMMAND_KINDS = ("fixed", "circle")
+HAND_COMMAND_KINDS = ("fixed", "circle", "linear")
 EMERGENCY_MODES = ("release", "limp")
 SIDES = ("l", "r")
 
@@ -32,7 +32,9 @@ class HandCommandConfig:
     """The desired hand trajectory in world, the system's only input.
 
     kind: ``fixed`` holds both hands at their start poses; ``circle`` moves
-        the ``moving`` hands around a circle in the world y–z plane.
+        the ``moving`` hands around a circle in the world y–z plane;
+        ``linear`` translates them at ``velocity_m_s`` (world) from
+        ``move_start_s`` for ``move_duration_s``, with 0.5 s smooth ramps.
     moving: which hands move (``l``, ``r``).
     offset_m: added to the start position of the moving hands, world (m).
     radius_m, period_s: the circle (m, s). It starts at its lowest point.
@@ -45,6 +47,9 @@ class HandCommandConfig:
     offset_m: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     radius_m: float = 0.05
     period_s: float = 2.5
+    velocity_m_s: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    move_start_s: float = 0.0
+    move_duration_s: float = 0.0
     emergency: dict[str, str] = dataclasses.field(
         default_factory=lambda: {"l": "release", "r": "release"}
     )
@@ -164,6 +169,10 @@ def validate(s: Scenario) -> None:
     _check(len(h.offset_m) == 3 and _finite(*h.offset_m), "hand_command.offset_m", "must be 3 finite numbers")
     _check(_finite(h.radius_m) and h.radius_m >= 0.0, "hand_command.radius_m", f"must be >= 0, got {h.radius_m}")
     _check(_finite(h.period_s) and h.period_s > 0.0, "hand_command.period_s", f"must be > 0, got {h.period_s}")
+    _check(len(h.velocity_m_s) == 3 and _finite(*h.velocity_m_s) and max(map(abs, h.velocity_m_s)) <= 1.0,
+           "hand_command.velocity_m_s", "must be 3 finite numbers within ±1 m/s")
+    _check(_finite(h.move_start_s, h.move_duration_s) and h.move_start_s >= 0.0 and h.move_duration_s >= 0.0,
+           "hand_command.move_start_s", "move_start_s and move_duration_s must be >= 0")
     for side, mode in h.emergency.items():
         _check(side in SIDES, "hand_command.emergency", f"unknown hand {side!r}")
         _check(mode in EMERGENCY_MODES, f"hand_command.emergency.{side}", f"must be one of {EMERGENCY_MODES}, got {mode!r}")

@@ -25,6 +25,27 @@ def circle_offset(t: float, radius_m: float, period_s: float) -> np.ndarray:
     return np.array([0.0, radius_m * math.sin(phase), radius_m * (1.0 - math.cos(phase))])
 
 
+def linear_offset(t: float, velocity, t_start: float, duration: float, ramp_s: float = 0.5) -> np.ndarray:
+    """Offset (m, world) of a translation at ``velocity`` (m/s) from
+    ``t_start`` for ``duration`` seconds, the speed ramping up and down
+    linearly over ``ramp_s`` at each end (so the hand never jerks); the total
+    displacement is velocity · (duration − ramp_s)."""
+    ramp = min(ramp_s, 0.5 * duration)
+    if duration <= 0.0 or t <= t_start:
+        return np.zeros(3)
+    tau = min(t - t_start, duration)
+    # Distance covered, in units of full-speed seconds: the integral of the
+    # trapezoidal speed profile.
+    if tau < ramp:
+        s = 0.5 * tau * tau / ramp
+    elif tau < duration - ramp:
+        s = tau - 0.5 * ramp
+    else:
+        r = duration - tau
+        s = (duration - ramp) - 0.5 * r * r / ramp
+    return np.asarray(velocity, dtype=float) * s
+
+
 class ProfileHandCommand(LeafSystem):
     """Hands held at their start poses, the ``moving`` ones optionally
     following a circle (the ``stand`` and ``fixed_hand`` scenarios).
@@ -39,6 +60,9 @@ class ProfileHandCommand(LeafSystem):
         offset_m: np.ndarray,
         radius_m: float = 0.0,
         period_s: float = 1.0,
+        velocity_m_s=(0.0, 0.0, 0.0),
+        move_start_s: float = 0.0,
+        move_duration_s: float = 0.0,
     ):
         super().__init__()
         self.set_name("hand_command")
@@ -48,6 +72,7 @@ class ProfileHandCommand(LeafSystem):
         self._position_slots = [HAND_SLOT[s].start + 9 for s in moving]
         self._radius = float(radius_m)
         self._period = float(period_s)
+        self._linear = (np.asarray(velocity_m_s, dtype=float), float(move_start_s), float(move_duration_s))
         state = self.DeclareDiscreteState(BasicVector(self._start))
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
         self.DeclareStateOutputPort("desired_hand_poses", state)
@@ -57,8 +82,12 @@ class ProfileHandCommand(LeafSystem):
         # [t + Δt, t + 2Δt) is the profile at t + Δt.
         t = context.get_time() + CONTROL_PERIOD_S
         out = self._start.copy()
+        d = np.zeros(3)
+        if self._linear[2] > 0.0:
+            d += linear_offset(t, *self._linear)
         if self._radius > 0.0:
-            d = circle_offset(t, self._radius, self._period)
+            d += circle_offset(t, self._radius, self._period)
+        if d.any():
             for k in self._position_slots:
                 out[k : k + 3] += d
         discrete_state.set_value(0, out)
