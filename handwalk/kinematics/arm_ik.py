@@ -435,9 +435,10 @@ def _solve_one(m: _ArmModel, side: str, Rd, pd, q: list[float], params: ArmIkPar
         if not math.isfinite(largest):  # an absurdly distant (finite) target
             break
         scale = max_step / largest if largest > max_step else 1.0
-        q = [x + scale * d for x, d in zip(q, dq)]
         if clamp:
-            q = [min(max(x, lo), hi) for x, lo, hi in zip(q, lower, upper)]
+            q = [min(max(x + scale * d, lo), hi) for x, d, lo, hi in zip(q, dq, lower, upper)]
+        else:
+            q = [x + scale * d for x, d in zip(q, dq)]
         R, p, frames = _forward_one(m, side, q)
         dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
         converged = pos_err < params.position_tolerance and rot_err < params.rotation_tolerance

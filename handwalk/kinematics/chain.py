@@ -178,17 +178,17 @@ def axis_chain_forward(axis, axis_sign, offsets, p_tip, s, c):
             r01, r02 = ci * r01 + si * r02, ci * r02 - si * r01
             r11, r12 = ci * r11 + si * r12, ci * r12 - si * r11
             r21, r22 = ci * r21 + si * r22, ci * r22 - si * r21
-            axes.append((g * r00, g * r10, g * r20))
+            axes.append((r00, r10, r20) if g > 0.0 else (-r00, -r10, -r20))
         elif a == 1:
             r00, r02 = ci * r00 - si * r02, si * r00 + ci * r02
             r10, r12 = ci * r10 - si * r12, si * r10 + ci * r12
             r20, r22 = ci * r20 - si * r22, si * r20 + ci * r22
-            axes.append((g * r01, g * r11, g * r21))
+            axes.append((r01, r11, r21) if g > 0.0 else (-r01, -r11, -r21))
         else:
             r00, r01 = ci * r00 + si * r01, ci * r01 - si * r00
             r10, r11 = ci * r10 + si * r11, ci * r11 - si * r10
             r20, r21 = ci * r20 + si * r21, ci * r21 - si * r20
-            axes.append((g * r02, g * r12, g * r22))
+            axes.append((r02, r12, r22) if g > 0.0 else (-r02, -r12, -r22))
         origins.append((px, py, pz))
     ox, oy, oz = p_tip
     tip = (

@@ -227,7 +227,12 @@ class BalanceCompensator(LeafSystem):
                 q[self._leg[side]] = leg[0]
 
         # 4. Arms: hands at the input, from the dead-reckoned torso pose.
-        v = [(a - b) / dt for a, b in zip(q, q_prev)] if primed else [0.0] * n
+        # Velocity feed-forward: only the legs have moved so far (the arms
+        # get theirs from their command below, the rest hold still).
+        v = [0.0] * n
+        if primed:
+            for cols in self._leg.values():
+                v[cols] = [(a - b) / dt for a, b in zip(q[cols], q_prev[cols])]
         if self._reads_encoders:
             q_meas = self._enc_q.Eval(context).tolist()
             v_meas = self._enc_v.Eval(context).tolist()
