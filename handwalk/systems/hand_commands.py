@@ -21,8 +21,13 @@ CONTROL_PERIOD_S = 1e-3
 def circle_offset(t: float, radius_m: float, period_s: float) -> np.ndarray:
     """Offset (m, world) along a circle in the y–z plane that starts at its
     lowest point at t = 0 and moves at constant speed 2πr/T."""
+    return np.array(_circle_floats(t, radius_m, period_s))
+
+
+def _circle_floats(t: float, radius_m: float, period_s: float) -> tuple[float, float, float]:
+    """:func:`circle_offset` as three plain floats."""
     phase = 2.0 * math.pi * t / period_s
-    return np.array([0.0, radius_m * math.sin(phase), radius_m * (1.0 - math.cos(phase))])
+    return 0.0, radius_m * math.sin(phase), radius_m * (1.0 - math.cos(phase))
 
 
 def linear_offset(t: float, velocity, t_start: float, duration: float, ramp_s: float = 0.5) -> np.ndarray:
@@ -30,9 +35,17 @@ def linear_offset(t: float, velocity, t_start: float, duration: float, ramp_s: f
     ``t_start`` for ``duration`` seconds, the speed ramping up and down
     linearly over ``ramp_s`` at each end (so the hand never jerks); the total
     displacement is velocity · (duration − ramp_s)."""
-    ramp = min(ramp_s, 0.5 * duration)
     if duration <= 0.0 or t <= t_start:
         return np.zeros(3)
+    return np.asarray(velocity, dtype=float) * _linear_distance(t, t_start, duration, ramp_s)
+
+
+def _linear_distance(t: float, t_start: float, duration: float, ramp_s: float = 0.5) -> float:
+    """The distance factor s of :func:`linear_offset` (offset = velocity · s,
+    s in full-speed seconds), 0 before the start."""
+    ramp = min(ramp_s, 0.5 * duration)
+    if duration <= 0.0 or t <= t_start:
+        return 0.0
     tau = min(t - t_start, duration)
     # Distance covered, in units of full-speed seconds: the integral of the
     # trapezoidal speed profile.
@@ -43,7 +56,7 @@ def linear_offset(t: float, velocity, t_start: float, duration: float, ramp_s: f
     else:
         r = duration - tau
         s = (duration - ramp) - 0.5 * r * r / ramp
-    return np.asarray(velocity, dtype=float) * s
+    return s
 
 
 class ProfileHandCommand(LeafSystem):
@@ -73,24 +86,30 @@ class ProfileHandCommand(LeafSystem):
         self._radius = float(radius_m)
         self._period = float(period_s)
         self._linear = (np.asarray(velocity_m_s, dtype=float), float(move_start_s), float(move_duration_s))
+        # The same as plain floats for the 1 kHz update.
+        self._start_list = self._start.tolist()
+        self._velocity = [float(v) for v in self._linear[0]]
         state = self.DeclareDiscreteState(BasicVector(self._start))
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
         self.DeclareStateOutputPort("desired_hand_poses", state)
 
     def _update(self, context, discrete_state):
         # The value at the next tick, so that the sample held over
-        # [t + Δt, t + 2Δt) is the profile at t + Δt.
+        # [t + Δt, t + 2Δt) is the profile at t + Δt. On plain floats: the
+        # numpy version spent most of its time creating 3-vectors.
         t = context.get_time() + CONTROL_PERIOD_S
-        out = self._start.copy()
-        d = np.zeros(3)
-        if self._linear[2] > 0.0:
-            d += linear_offset(t, *self._linear)
+        out = self._start_list[:]
+        d = [0.0, 0.0, 0.0]
+        _, move_start, move_duration = self._linear
+        if move_duration > 0.0:
+            s = _linear_distance(t, move_start, move_duration)
+            d = [0.0 + v * s for v in self._velocity]
         if self._radius > 0.0:
-            d += circle_offset(t, self._radius, self._period)
-        if d.any():
+            d = [a + b for a, b in zip(d, _circle_floats(t, self._radius, self._period))]
+        if any(d):
             for k in self._position_slots:
-                out[k : k + 3] += d
-        discrete_state.set_value(0, out)
+                out[k : k + 3] = [x + dx for x, dx in zip(out[k : k + 3], d)]
+        discrete_state.get_mutable_value(0)[:] = out
 
     @staticmethod
     def size() -> int:
