@@ -31,9 +31,21 @@ def test_torso_pose_round_trips_through_the_support_footprint():
         np.testing.assert_allclose(torso_from_support(R_WT, fp, p_TS), p_WT, atol=1e-12)
 
 
-def test_support_switches_only_on_a_loaded_touchdown():
-    assert support_after("l", 500.0, 20.0, 150.0) == "l"
-    assert support_after("l", 300.0, 200.0, 150.0) == "l"  # loaded, but less than support
-    assert support_after("l", 200.0, 300.0, 150.0) == "r"
-    assert support_after("r", 300.0, 200.0, 150.0) == "l"
-    assert support_after("r", 10.0, 100.0, 150.0) == "r"
+def test_support_switches_at_touchdown_with_hysteresis():
+    """A foot counts as down above 150 N and up below 30 N; the support
+    moves to the other foot when it touches down, and only then."""
+    on, off = 150.0, 30.0
+    both = (True, True)
+    # Double support with the load shared: no switch, however it shifts.
+    assert support_after("l", both, 300.0, 250.0, on, off) == ("l", both, False)
+    assert support_after("l", both, 200.0, 350.0, on, off) == ("l", both, False)
+    # The support (left) foot lifts while the right stands: support moves.
+    assert support_after("l", both, 10.0, 540.0, on, off) == ("r", (False, True), False)
+    # The right foot lifts: left keeps the support.
+    assert support_after("l", both, 540.0, 10.0, on, off) == ("l", (True, False), False)
+    # In swing, a light touch (100 N) is not yet a touchdown ...
+    assert support_after("l", (True, False), 440.0, 100.0, on, off) == ("l", (True, False), False)
+    # ... a loaded one is.
+    assert support_after("l", (True, False), 300.0, 240.0, on, off) == ("r", (True, True), True)
+    # Both feet coming down together from no contact is no step.
+    assert support_after("l", (False, False), 300.0, 240.0, on, off) == ("l", (True, True), False)

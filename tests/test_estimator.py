@@ -17,20 +17,20 @@ from handwalk.systems.estimator import CODE_SIDE, DeadReckoningEstimator
 from handwalk.systems.hand_pose_vector import pack_pose
 
 
-def _reference_update(q, wxyz, forces, support, footprints, threshold=150.0):
+def _reference_update(q, wxyz, forces, support, footprints, contact=(True, True)):
     """The estimator's update written out with the array functions and
     Drake's quaternion."""
     R_WT = Quaternion(wxyz / np.linalg.norm(wxyz)).rotation()
     footprints = footprints.copy()
     soles = {s: sole_in_torso(s, q[robot.LEG[s]]) for s in CODE_SIDE}
-    new = support_after(support, forces[0], forces[1], threshold)
+    new, contact, _ = support_after(support, contact, forces[0], forces[1], 150.0, 30.0)
     if new != support:
         p_WT = torso_from_support(R_WT, footprints[CODE_SIDE.index(support)], soles[support][1])
         footprints[CODE_SIDE.index(new)] = footprint_of(R_WT, p_WT, *soles[new])
     k = CODE_SIDE.index(new)
     p_WT = torso_from_support(R_WT, footprints[k], soles[new][1])
     footprints[1 - k] = footprint_of(R_WT, p_WT, *soles[CODE_SIDE[1 - k]])
-    return pack_pose(R_WT, p_WT), new, footprints
+    return pack_pose(R_WT, p_WT), new, footprints, contact
 
 
 def test_quaternion_rotation_matches_drake_for_unnormalized_readings():
@@ -53,6 +53,7 @@ def test_updates_follow_the_dead_reckoning_functions_through_touchdowns():
     rng = np.random.default_rng(22)
     support, footprints = "l", posture.footprints.copy()
     switches = 0
+    contact = (True, True)
     for tick in range(300):
         q = posture.joints + rng.normal(0.0, 0.05, robot.NUM_JOINTS)
         R = RotationMatrix(RollPitchYaw(rng.normal(0.0, 0.05, 3))).multiply(X.rotation())
@@ -62,7 +63,7 @@ def test_updates_follow_the_dead_reckoning_functions_through_touchdowns():
         est.GetInputPort("imu_orientation").FixValue(context, wxyz)
         est.GetInputPort("foot_forces").FixValue(context, forces)
         context.SetDiscreteState(est.EvalUniquePeriodicDiscreteUpdate(context))
-        pose, new, footprints = _reference_update(q, wxyz, forces, support, footprints)
+        pose, new, footprints, contact = _reference_update(q, wxyz, forces, support, footprints, contact)
         switches += new != support
         support = new
         np.testing.assert_allclose(est.GetOutputPort("torso_pose").Eval(context), pose, atol=1e-12)

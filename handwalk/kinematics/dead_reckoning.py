@@ -50,20 +50,39 @@ def sole_in_torso(side: str, leg_angles: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def support_after(
-    support: str, f_left: float, f_right: float, threshold: float
-) -> str:
+    support: str,
+    in_contact: tuple[bool, bool],
+    f_left: float,
+    f_right: float,
+    on_n: float,
+    off_n: float,
+) -> tuple[str, tuple[bool, bool], bool]:
     """The support foot after reading the foot normal forces (N).
 
-    The support switches to the other foot when that foot carries more than
-    ``threshold`` newtons and more than the current support foot: that is its
-    touchdown and the weight transfer onto it.
+    Each foot is in contact from the moment it carries more than ``on_n``
+    until it carries less than ``off_n`` (hysteresis, so that a foot sharing
+    the load in double support does not flicker). The support switches at a
+    touchdown: the other foot coming into contact. It also switches when the
+    support foot itself leaves the ground while the other stands (the first
+    lift-off from double support). A foot landing while the support foot is
+    not down is not a touchdown.
+
+    ``in_contact``: (left, right) flags before this reading. Returns the new
+    support, the new flags, and whether this reading is a touchdown.
     """
-    other = "r" if support == "l" else "l"
-    f_support = f_left if support == "l" else f_right
-    f_other = f_right if support == "l" else f_left
-    if f_other > threshold and f_other > f_support:
-        return other
-    return support
+    forces = (f_left, f_right)
+    contact = tuple(
+        (f > off_n) if was else (f > on_n) for f, was in zip(forces, in_contact)
+    )
+    k = 0 if support == "l" else 1
+    other = 1 - k
+    # A landing counts only while the support foot stands: a reading with
+    # neither foot down (the force sensors before the first physics step, or
+    # a jump) is no step.
+    touchdown = contact[other] and not in_contact[other] and in_contact[k]
+    if touchdown or (contact[other] and not contact[k]):
+        support = "r" if support == "l" else "l"
+    return support, contact, touchdown
 
 
 def quaternion_rotation(wxyz) -> tuple[float, ...]:

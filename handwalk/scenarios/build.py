@@ -137,6 +137,9 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
     builder.Connect(
         compensator.GetOutputPort("desired_state"), plant.get_desired_state_input_port(robot.model)
     )
+    builder.Connect(
+        compensator.GetOutputPort("feedforward_torque"), plant.get_actuation_input_port(robot.model)
+    )
 
     if scenario.push is not None:
         push = builder.AddSystem(
@@ -156,6 +159,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
         "torso_estimate": LogVectorOutput(estimator.GetOutputPort("torso_pose"), builder, LOG_PERIOD_S),
         "encoders": LogVectorOutput(sensors.joint_positions, builder, LOG_PERIOD_S),
         "support": LogVectorOutput(estimator.GetOutputPort("support"), builder, LOG_PERIOD_S),
+        "foot_forces": LogVectorOutput(sensors.foot_normal_forces, builder, LOG_PERIOD_S),
         "contact": LogVectorOutput(monitor.get_output_port(), builder, MONITOR_PERIOD_S),
         "torso_offset": LogVectorOutput(compensator.GetOutputPort("torso_offset"), builder, LOG_PERIOD_S),
         "reference": LogVectorOutput(reference.get_output_port(), builder, LOG_PERIOD_S),

@@ -105,7 +105,8 @@ def compute_metrics(scenario: Scenario, built: BuiltScenario, context, series: d
     counters = comp.GetOutputPort("counters").Eval(comp_ctx)
     histogram = comp.GetOutputPort("tick_histogram").Eval(comp_ctx)
     sim_time = float(context.get_time())
-    steps = int(np.count_nonzero(np.diff(series["support"]) != 0))
+    est = built.systems["estimator"]
+    steps = int(est.GetOutputPort("touchdowns").Eval(est.GetMyContextFromRoot(context))[0])
     metrics = {
         "scenario": scenario.name,
         "sim_time_s": round(sim_time, 4),

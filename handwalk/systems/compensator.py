@@ -25,6 +25,7 @@ import math
 import time
 
 import numpy as np
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.kinematics.arm_ik import (
@@ -36,6 +37,7 @@ from handwalk.kinematics.arm_ik import (
 )
 from handwalk.kinematics.leg_ik import solve_leg_ik_scalar
 from handwalk.model import robot as robot_model
+from handwalk.model.plant import make_nominal_model
 from handwalk.model.spec import SIDES
 from handwalk.systems import tick_timer
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT, POSE_SIZE
@@ -44,6 +46,9 @@ from handwalk.walking.balance import ComplianceGains, compliance_step_scalar
 log = logging.getLogger(__name__)
 
 CONTROL_PERIOD_S = 1e-3
+#: The gravity feed-forward changes with the posture, slowly next to 1 ms:
+#: refreshing it at 100 Hz keeps its cost (about 35 µs) out of most ticks.
+GRAVITY_REFRESH_TICKS = 10
 
 # ---------------------------------------------------------------------------
 # The reference sample the compensator reads each tick (a flat vector).
@@ -106,6 +111,9 @@ class BalanceCompensator(LeafSystem):
     Outputs
     -------
     desired_state: [q_d; v_d], 60, actuator order, for the PD servos.
+    feedforward_torque: u_ff (30, N·m or N, actuator order) for the plant's
+        actuation input: the gravity torques of the commanded arm, neck and
+        gripper posture, refreshed every ``GRAVITY_REFRESH_TICKS`` ticks.
     torso_offset: the compliance offset Δp (x, y), world (m).
     arm_status: ArmStatus code of the left and right arm.
     """
@@ -132,6 +140,20 @@ class BalanceCompensator(LeafSystem):
         self._torso = self.DeclareVectorInputPort("torso_pose", POSE_SIZE)
         self._zmp = self.DeclareVectorInputPort("measured_zmp", 2)
 
+        # Gravity feed-forward for the arms, neck and grippers, from the
+        # controllers' own nominal model. Its context is a workspace that
+        # every refresh overwrites entirely, not state. The legs get none:
+        # their static torques depend on how the ground shares the load.
+        self._nominal = make_nominal_model()
+        self._nominal_context = self._nominal.plant.CreateDefaultContext()
+        self._nominal_q = self._nominal.index.positions(RigidTransform(), q0)
+        self._ff_cols = np.concatenate(
+            [robot_model.ARM["l"], robot_model.ARM["r"], robot_model.NECK,
+             robot_model.GRIPPER["l"], robot_model.GRIPPER["r"]]
+        )
+        self._ff_v = self._nominal.index.v_joint[self._ff_cols]
+        self._ff = self.DeclareDiscreteState(n)
+
         self._cmd = self.DeclareDiscreteState(BasicVector(np.concatenate([q0, np.zeros(n)])))
         self._hand_target = self.DeclareDiscreteState(HAND_COMMAND_SIZE)
         self._offset = self.DeclareDiscreteState(2)
@@ -145,6 +167,7 @@ class BalanceCompensator(LeafSystem):
         self.DeclareStateOutputPort("torso_offset", self._offset)
         self.DeclareStateOutputPort("counters", self._counters)
         self.DeclareStateOutputPort("tick_histogram", self._timing)
+        self.DeclareStateOutputPort("feedforward_torque", self._ff)
 
     # -- ports --------------------------------------------------------------
     def reference_input(self):
@@ -152,6 +175,19 @@ class BalanceCompensator(LeafSystem):
 
     def hands_input(self):
         return self._hands
+
+    def _gravity_torques(self, q: list) -> np.ndarray:
+        """Actuator torques that hold the commanded arm, neck and gripper
+        posture against gravity (N·m, N), in ``_ff_cols`` order.
+
+        The torso is taken upright: its tilt stays under about a degree, so
+        the torques are off by under 2 %, and the orientation estimate is
+        not needed. The static torque of a joint that carries only a free
+        subtree (an arm, the head) does not depend on the ground contact."""
+        self._nominal_q[self._nominal.index.q_joint] = q
+        self._nominal.plant.SetPositions(self._nominal_context, self._nominal_q)
+        tau_g = self._nominal.plant.CalcGravityGeneralizedForces(self._nominal_context)
+        return -tau_g[self._ff_v]
 
     # -- the tick -----------------------------------------------------------
     def _tick(self, context, discrete_state):
@@ -258,9 +294,11 @@ class BalanceCompensator(LeafSystem):
             q[cols] = arm.q
             v[cols] = arm.v if primed else _ARM_ZEROS
 
-        # 5. Desired joint state for the servos.
+        # 5. Desired joint state for the servos, and their gravity load.
         cmd[:n] = q
         cmd[n:] = v
+        if int(round(context.get_time() / dt)) % GRAVITY_REFRESH_TICKS == 0:
+            discrete_state.get_mutable_value(self._ff)[self._ff_cols] = self._gravity_torques(q)
         primed_value[0] = 1.0
         timing = discrete_state.get_mutable_value(self._timing)
         timing[tick_timer.bin_of((time.perf_counter() - start) * 1e6)] += 1

@@ -31,6 +31,7 @@ class DeadReckoningEstimator(LeafSystem):
 
     Outputs (held in discrete state, sampled every 1 ms):
     ``torso_pose`` X_WT (12: R row-major, p, m), ``support`` (0 left, 1 right),
+    ``touchdowns`` (the number of touchdowns detected so far: the steps),
     ``footprints`` (x, y, yaw of the left then the right sole, as the robot
     believes them: the support one fixed, the other from leg kinematics).
     """
@@ -41,6 +42,7 @@ class DeadReckoningEstimator(LeafSystem):
         initial_torso_pose: np.ndarray,
         initial_support: str = "l",
         touchdown_force_n: float = 150.0,
+        liftoff_force_n: float = 30.0,
     ):
         super().__init__()
         self.set_name("estimator")
@@ -52,7 +54,8 @@ class DeadReckoningEstimator(LeafSystem):
             if cols != list(range(cols[0], cols[-1] + 1)):
                 raise ValueError(f"the {side} leg's joint columns {cols} are not contiguous")
             self._leg[side] = slice(cols[0], cols[-1] + 1)
-        self._threshold = float(touchdown_force_n)
+        self._on = float(touchdown_force_n)
+        self._off = float(liftoff_force_n)
         self._q = self.DeclareVectorInputPort("joint_positions", n)
         self._imu = self.DeclareVectorInputPort("imu_orientation", 4)
         self._forces = self.DeclareVectorInputPort("foot_forces", 2)
@@ -60,10 +63,13 @@ class DeadReckoningEstimator(LeafSystem):
         self._pose = self.DeclareDiscreteState(BasicVector(np.asarray(initial_torso_pose, dtype=float)))
         self._support = self.DeclareDiscreteState(BasicVector([SIDE_CODE[initial_support]]))
         self._footprints = self.DeclareDiscreteState(BasicVector(fp))
+        self._contact = self.DeclareDiscreteState(BasicVector([1.0, 1.0]))  # both feet down
+        self._touchdowns = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
         self.DeclareStateOutputPort("torso_pose", self._pose)
         self.DeclareStateOutputPort("support", self._support)
         self.DeclareStateOutputPort("footprints", self._footprints)
+        self.DeclareStateOutputPort("touchdowns", self._touchdowns)
 
     def _update(self, context, discrete_state):
         """One 1 ms update, on plain floats (numpy and Drake's Quaternion cost
@@ -79,7 +85,13 @@ class DeadReckoningEstimator(LeafSystem):
         footprints = [flat[0:3], flat[3:6]]
         soles = {s: sole_in_torso_scalar(s, q[self._leg[s]]) for s in CODE_SIDE}
 
-        support = support_after(old, f_left, f_right, self._threshold)
+        contact_value = discrete_state.get_mutable_value(self._contact)
+        support, contact, touchdown = support_after(
+            old, (contact_value[0] > 0.5, contact_value[1] > 0.5), f_left, f_right, self._on, self._off
+        )
+        contact_value[:] = contact
+        if touchdown:
+            discrete_state.get_mutable_value(self._touchdowns)[0] += 1.0
         if support != old:
             # Touchdown: the new support footprint is where the chain from the
             # old support foot puts it now.

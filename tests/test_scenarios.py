@@ -1,0 +1,104 @@
+"""Whole scenarios, short: the full Diagram standing and walking.
+
+Durations are kept short for the test suite; the long runs are in
+``handwalk bench`` and ``handwalk run``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from handwalk.model.robot import diagrams_dir
+from handwalk.scenarios.run import run_scenario
+from handwalk.scenarios.schema import load_scenario
+
+
+def _scenario(name: str, **changes):
+    s = load_scenario(diagrams_dir() / f"{name}.yaml")
+    for key, value in changes.items():
+        setattr(s, key, value)
+    return s
+
+
+@pytest.fixture(scope="module")
+def stand():
+    return run_scenario(_scenario("stand", duration_s=1.5, settle_s=0.3), out_dir=None, record=False)
+
+
+def test_stand_does_not_fall_and_tracks_the_circle(stand):
+    """Standing under the PD servos while the right hand traces its circle:
+    no fall, and the ground-truth hand error stays under 1 mm RMS."""
+    m = stand.metrics
+    assert m["fell"] is False
+    assert m["hand_error_mm"]["right"]["rms"] < 1.0
+    assert m["hand_error_mm"]["left"]["rms"] < 1.0
+    assert m["ik_emergencies"] == 0
+    # The circle really moved the hand: 5 cm radius, so the commanded
+    # position spans 10 cm in z over a full period.
+    z = stand.series["hand_cmd"]["r"][:, 2]
+    assert z.max() - z.min() > 0.05
+
+
+def test_stand_ground_truth_never_reaches_the_controllers(stand):
+    """The compensator and the estimator read only sensor ports: none of
+    their inputs is connected to the simulated plant's state output."""
+    diagram = stand.built.diagram
+    plant = stand.built.robot.plant
+    truth = {plant.get_state_output_port().get_index()}
+    for system in (stand.built.systems["compensator"], stand.built.systems["estimator"]):
+        for i in range(system.num_input_ports()):
+            src = diagram.connection_map().get((system, system.get_input_port(i).get_index()))
+            if src is not None:
+                source_system, port = src
+                assert not (source_system is plant and port in truth)
+
+
+def test_stand_writes_metrics_plot_and_an_offline_recording(tmp_path):
+    """``handwalk run`` output: metrics.json in the DESIGN schema, a plot,
+    and a self-contained Meshcat recording (no external script sources)."""
+    out = tmp_path / "stand"
+    run_scenario(_scenario("stand", duration_s=0.3, settle_s=0.1), out_dir=out, record=True)
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("scenario", "sim_time_s", "wall_time_s", "realtime_factor", "fell", "steps",
+                "settle_s", "hand_error_mm", "hand_error_encoder_mm", "compensator_tick_us", "ik_emergencies"):
+        assert key in m
+    assert set(m["hand_error_mm"]["right"]) == {"rms", "max", "p2p"}
+    assert "pattern_generation_ms" not in m  # standing: no pattern generator, so absent
+    assert (out / "hand_tracking.png").stat().st_size > 10_000
+    html = (out / "recording.html").read_text()
+    assert "<html" in html.lower() and "meshcat" in html.lower()
+    assert "src=\"http" not in html and "localhost:" not in html
+
+
+@pytest.fixture(scope="module")
+def short_walk():
+    """Four steps in place with the right hand fixed in world."""
+    s = _scenario("fixed_hand", duration_s=4.2, settle_s=0.5)
+    s.walking.num_steps = 4
+    return run_scenario(s, out_dir=None, record=False)
+
+
+def test_short_closed_loop_walk_completes_without_falling(short_walk):
+    m = short_walk.metrics
+    assert m["fell"] is False
+    assert m["steps"] == 4
+    assert m["pattern_generation_ms"]["count"] == 4
+
+
+def test_fixed_hand_stays_within_the_paper_bound_while_stepping(short_walk):
+    """Sec. 7.1: the hand fixed in world while the robot steps. The paper's
+    real robot oscillated 20-30 mm; our target is p2p ≤ 5 mm, RMS ≤ 2 mm."""
+    e = short_walk.metrics["hand_error_mm"]["right"]
+    assert e["p2p"] <= 5.0 and e["rms"] <= 2.0
+    # ...while the torso really swayed under it.
+    y = short_walk.series["p_WT"][:, 1]
+    assert y.max() - y.min() > 0.08
+
+
+def test_estimator_tracks_ground_truth_while_stepping(short_walk):
+    """Dead reckoning on flat ground without slip: the torso position from
+    footprints, encoders and IMU stays within 2 mm of the truth."""
+    assert short_walk.metrics["estimator_error_mm"]["max"] < 2.0
