@@ -58,6 +58,18 @@ non-finite target), :func:`arm_command` turns the solution into a safe joint
 command: RELEASE holds the arm (for a hand in the air), LIMP cuts its power
 (for a hand that grasps something fixed to the environment). See
 :func:`arm_command` for the power-cut model and the latching rule.
+
+Cost (``python examples/bench_control.py``, 2-core VM). A control tick of
+both arms, :func:`arm_commands_tick`, takes about 60 µs with warm caches
+(120-150 µs inside the running simulation), down from about 140 µs for
+:func:`solve_arm_ik` and :func:`arm_command` as first written. What it took:
+plain floats for everything on 3- and 7-vectors; LAPACK's dgesv for the 6×6
+solve, whose LU factors also give the determinant (numpy's det and solve
+cost 3 and 5 µs a call); a one-entry memo of the forward kinematics at the
+last solution, which is where the next tick starts (each tick then pays one
+FK pass, not two); and no result dataclasses on the tick path. A plain-float
+6×6 Cholesky was measured twice as slow as dgesv, and solving both arms as
+one block-diagonal system saved nothing measurable.
 """
 
 from __future__ import annotations

@@ -49,8 +49,12 @@ abstract list that pydrake converts to Python (~15 µs for the 40 joints), so
 F/T and ZMP are Python LeafSystems that compute lazily, once per tick, into
 cache entries shared by their output ports. Reading every port every tick
 adds about 160-230 µs to a 280-370 µs plant step (RTF 3.6 → 2.3 in the best
-run); reading the ZMP and the foot forces right after a step costs ~80 µs,
-the wrist F/T ~50 µs, the encoders ~12 µs. Noise adds ~60 µs.
+run); reading the ZMP and the foot forces right after a step costs ~70 µs
+(~83 µs before the ZMP arithmetic moved to plain floats), the wrist F/T
+~50 µs, the encoders ~12 µs. Noise adds ~60 µs. Of the ZMP's cost, the
+reaction-force list conversion is fixed; the ZMP itself depends on the
+believed foot poses too, so a reader after the estimator's update (a logger
+of the ZMP, say) pays for it a second time in the same tick.
 """
 
 from __future__ import annotations
