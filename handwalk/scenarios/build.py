@@ -150,7 +150,8 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
         )
         builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
 
-    # Ground truth goes to the loggers only.
+    # Ground truth goes to the loggers only. (No logger reads a port that
+    # depends on a controller's state: it would be computed twice a tick.)
     monitor = builder.AddSystem(ContactMonitor(plant, robot.model))
     builder.Connect(plant.get_contact_results_output_port(), monitor.get_input_port())
     logs = {
@@ -159,11 +160,8 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
         "torso_estimate": LogVectorOutput(estimator.GetOutputPort("torso_pose"), builder, LOG_PERIOD_S),
         "encoders": LogVectorOutput(sensors.joint_positions, builder, LOG_PERIOD_S),
         "support": LogVectorOutput(estimator.GetOutputPort("support"), builder, LOG_PERIOD_S),
-        "foot_forces": LogVectorOutput(sensors.foot_normal_forces, builder, LOG_PERIOD_S),
         "contact": LogVectorOutput(monitor.get_output_port(), builder, MONITOR_PERIOD_S),
         "torso_offset": LogVectorOutput(compensator.GetOutputPort("torso_offset"), builder, LOG_PERIOD_S),
-        "reference": LogVectorOutput(reference.get_output_port(), builder, LOG_PERIOD_S),
-        "measured_zmp": LogVectorOutput(sensors.measured_zmp, builder, LOG_PERIOD_S),
     }
     for name, sink in logs.items():
         sink.set_name(f"log_{name}")

@@ -7,19 +7,21 @@ median and the 99th percentile to that resolution with constant cost.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 BIN_EDGES_US = np.geomspace(1.0, 1e5, 501)
 NUM_BINS = len(BIN_EDGES_US) + 1  # plus an overflow bin
-_LOG_LO = np.log(BIN_EDGES_US[0])
-_LOG_STEP = np.log(BIN_EDGES_US[1] / BIN_EDGES_US[0])
+_LOG_LO = math.log(BIN_EDGES_US[0])
+_LOG_STEP = math.log(BIN_EDGES_US[1] / BIN_EDGES_US[0])
 
 
 def bin_of(duration_us: float) -> int:
     """Histogram bin of a duration in microseconds."""
     if duration_us <= BIN_EDGES_US[0]:
         return 0
-    k = int((np.log(duration_us) - _LOG_LO) / _LOG_STEP) + 1
+    k = int((math.log(duration_us) - _LOG_LO) / _LOG_STEP) + 1  # math: a tick pays for this
     return min(k, NUM_BINS - 1)
 
 
