@@ -23,23 +23,6 @@ FALL_TORSO_HEIGHT_M = 0.45
 FALL_TILT_DEG = 40.0
 
 
-def quaternion_to_matrix(wxyz: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(N, 3, 3)`` from unit quaternions ``(N, 4)``."""
-    q = wxyz / np.linalg.norm(wxyz, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty(q.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - w * z)
-    R[..., 0, 2] = 2 * (x * z + w * y)
-    R[..., 1, 0] = 2 * (x * y + w * z)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - w * x)
-    R[..., 2, 0] = 2 * (x * z - w * y)
-    R[..., 2, 1] = 2 * (y * z + w * x)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
-
-
 def hand_positions(R_WT: np.ndarray, p_WT: np.ndarray, joints: np.ndarray) -> dict[str, np.ndarray]:
     """p_WH of both hands' tool centre points ``(N, 3)`` from torso poses and
     joint angles (actuator order)."""

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from handwalk.kinematics.rotations import quaternion_to_matrix
 from handwalk.scenarios import metrics as M
 from handwalk.scenarios.build import BuiltScenario, build_scenario, set_initial_conditions
 from handwalk.scenarios.schema import Scenario
@@ -60,7 +61,7 @@ def collect_series(built: BuiltScenario, context) -> dict:
     idx = built.robot.index
     t, state = _log(built, context, "state")
     q = state[:, : built.robot.plant.num_positions()]
-    R_WT = M.quaternion_to_matrix(q[:, idx.q_base[:4]])
+    R_WT = quaternion_to_matrix(q[:, idx.q_base[:4]])
     p_WT = q[:, idx.q_base[4:]]
     joints = q[:, idx.q_joint]
     _, hand_cmd = _log(built, context, "hand_command")

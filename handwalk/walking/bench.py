@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from handwalk.kinematics import chain
+from handwalk.kinematics.rotations import rot_z
 from handwalk.model import robot, spec
 from handwalk.walking import fast_method as fm
 from handwalk.walking import gait
@@ -123,7 +124,7 @@ def stitch(refs) -> dict:
 def zmp_errors(t, p_WT, yaw_T, q, p_des, dt: float = fm.DT) -> tuple[np.ndarray, float, float]:
     """Multibody ZMP ``(N, 2)`` of a whole-body trajectory and its max and
     RMS distance to the desired ZMP (m), over the samples with a stencil."""
-    res = whole_body_zmp(fm._rz(yaw_T), p_WT, q, dt)
+    res = whole_body_zmp(rot_z(yaw_T), p_WT, q, dt)
     d = np.linalg.norm(res.p_zmp - p_des, axis=1)[1:-1]
     return res.p_zmp, float(d.max()), float(np.sqrt((d * d).mean()))
 
@@ -212,7 +213,7 @@ def run_pattern_bench(out_dir) -> dict:
     # Hands by forward kinematics of the generated arms, against the walk's
     # desired hand trajectory.
     _, p_WH_des = hands.poses(t)
-    R_WT = fm._rz(traj["yaw_T"])
+    R_WT = rot_z(traj["yaw_T"])
     hand_err = 0.0
     for k, s in enumerate(gait.SIDES):
         _, p_TH = chain.arm_chain(s).forward(traj["q"][:, robot.ARM[s]])

@@ -46,6 +46,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from handwalk.kinematics.arm_ik import TASK_LENGTH, ArmIkParams, solve_arm_ik_batch
 from handwalk.kinematics.chain import rpy_matrix
 from handwalk.kinematics.leg_ik import solve_leg_ik
+from handwalk.kinematics.rotations import rot_z
 from handwalk.model import robot, spec
 from handwalk.walking import gait
 from handwalk.walking.gait import SIDES, GaitParams, StepPlan, Footprint
@@ -158,13 +159,6 @@ class HandsOnWalkingFrame:
 # ---------------------------------------------------------------------------
 
 
-def _rz(yaw: np.ndarray) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    R = np.zeros(np.shape(yaw) + (3, 3))
-    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1.0
-    return R
-
-
 @dataclasses.dataclass(frozen=True)
 class Targets:
     """What the whole-body IK must realize on every sample.
@@ -209,12 +203,12 @@ def solve_whole_body(
     second value holding the arm IK status (``arm_ok (2, N)``,
     ``hand_error (2, N)`` m).
     """
-    R_WT = _rz(targets.yaw_T)
+    R_WT = rot_z(targets.yaw_T)
     q = np.array(q_start, dtype=float, copy=True)
     for k, s in enumerate(SIDES):
         dp = targets.p_WF[k] - p_WT
         p_TF = np.einsum("nji,nj->ni", R_WT, dp)
-        R_TF = _rz(targets.yaw_F[k] - targets.yaw_T)
+        R_TF = rot_z(targets.yaw_F[k] - targets.yaw_T)
         leg = solve_leg_ik(s, R_TF, p_TF)
         if not leg.reachable.all():
             bad = int(np.flatnonzero(~leg.reachable)[0])
@@ -428,10 +422,10 @@ def _arm_steps() -> tuple[ArmStep, ArmStep]:
 
 def _solve_legs(p_WT: np.ndarray, targets: Targets, q: np.ndarray) -> None:
     """Closed-form leg IK into ``q`` (in place) for the torso at p_WT."""
-    R_WT = _rz(targets.yaw_T)
+    R_WT = rot_z(targets.yaw_T)
     for k, s in enumerate(SIDES):
         p_TF = np.einsum("nji,nj->ni", R_WT, targets.p_WF[k] - p_WT)
-        leg = solve_leg_ik(s, _rz(targets.yaw_F[k] - targets.yaw_T), p_TF)
+        leg = solve_leg_ik(s, rot_z(targets.yaw_F[k] - targets.yaw_T), p_TF)
         if not leg.reachable.all():
             bad = int(np.flatnonzero(~leg.reachable)[0])
             raise GenerationError(f"{s} foot out of reach at sample {bad} (p_TF = {np.round(p_TF[bad], 3)})")
@@ -462,7 +456,7 @@ def iterate_zmp(
     wb = whole_body()
     arms = _arm_steps()
     dt = params.dt
-    R_WT = _rz(targets.yaw_T)
+    R_WT = rot_z(targets.yaw_T)
     n_max = params.max_iterations if max_iterations is None else max_iterations
     errs_max, errs_rms = [], []
     p_WT = p_WT.copy()
@@ -674,7 +668,7 @@ def standing_reference(
     targets = targets_for(plan, hands, t)
     p_zmp = np.broadcast_to(gait.desired_zmp(plan, t0), (2, 2)).copy()
     wb = whole_body()
-    R_WT = _rz(targets.yaw_T)
+    R_WT = rot_z(targets.yaw_T)
     # Start with the CoM of the nominal posture ahead of the torso.
     xy = p_zmp[0] - (R_WT[0, :2, :2] @ np.array([0.03, 0.0]))
     p_WT = np.column_stack([np.broadcast_to(xy, (2, 2)), targets.z_T])

@@ -22,26 +22,11 @@ import math
 
 import numpy as np
 
+from handwalk.kinematics.rotations import quaternion_to_matrix, rot_z
 from handwalk.model import robot
 from handwalk.walking.gait import SIDES, Phase
 
 NUM_JOINTS = robot.NUM_JOINTS
-
-
-def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)`` (w, x, y, z)."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty(q.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - w * z)
-    R[..., 0, 2] = 2 * (x * z + w * y)
-    R[..., 1, 0] = 2 * (x * y + w * z)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - w * x)
-    R[..., 2, 0] = 2 * (x * z - w * y)
-    R[..., 2, 1] = 2 * (y * z + w * x)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
@@ -66,11 +51,6 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
         q = np.where((k == i)[..., None], cand[i], q)
     q = q * np.where(q[..., :1] < 0.0, -1.0, 1.0)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def _rz(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 class ReferenceSample:
@@ -108,15 +88,15 @@ class ReferenceSample:
 
     @property
     def R_WT(self) -> np.ndarray:
-        return _rz(self.yaw_T)
+        return rot_z(self.yaw_T)
 
     @property
     def R_WF(self) -> np.ndarray:
-        return np.array([_rz(float(y)) for y in self.yaw_F])
+        return np.array([rot_z(float(y)) for y in self.yaw_F])
 
     @property
     def R_WH(self) -> np.ndarray:
-        return _quat_to_matrix(self.quat_WH)
+        return quaternion_to_matrix(self.quat_WH)
 
     def __repr__(self) -> str:
         return f"ReferenceSample(t={self.t:.3f}, phase={Phase(self.phase).name}, step={self.step_index})"
@@ -261,10 +241,7 @@ class WalkingReference:
     @property
     def R_WT(self) -> np.ndarray:
         """``(N, 3, 3)`` torso orientations, Rz(yaw_T)."""
-        c, s = np.cos(self.yaw_T), np.sin(self.yaw_T)
-        R = np.zeros((self.num_samples, 3, 3))
-        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
-        return R
+        return rot_z(self.yaw_T)
 
     def index_at(self, t: float) -> int:
         """The sample at or just before ``t``, clamped to the grid."""
