@@ -75,17 +75,18 @@ def test_stand_writes_metrics_plot_and_an_offline_recording(tmp_path):
 
 @pytest.fixture(scope="module")
 def short_walk():
-    """Four steps in place with the right hand fixed in world."""
-    s = _scenario("fixed_hand", duration_s=4.2, settle_s=0.5)
-    s.walking.num_steps = 4
+    """Ten steps in place with the right hand fixed in world (the paper's
+    Sec. 7.1 experiment, ended just after the last touchdown)."""
+    s = _scenario("fixed_hand", duration_s=9.0, settle_s=0.5)
+    assert s.walking.num_steps == 10
     return run_scenario(s, out_dir=None, record=False)
 
 
 def test_short_closed_loop_walk_completes_without_falling(short_walk):
     m = short_walk.metrics
     assert m["fell"] is False
-    assert m["steps"] == 4
-    assert m["pattern_generation_ms"]["count"] == 4
+    assert m["steps"] == 10
+    assert m["pattern_generation_ms"]["count"] == 10
 
 
 def test_fixed_hand_stays_within_the_paper_bound_while_stepping(short_walk):
@@ -99,6 +100,7 @@ def test_fixed_hand_stays_within_the_paper_bound_while_stepping(short_walk):
 
 
 def test_estimator_tracks_ground_truth_while_stepping(short_walk):
-    """Dead reckoning on flat ground without slip: the torso position from
-    footprints, encoders and IMU stays within 2 mm of the truth."""
+    """Dead reckoning on flat ground without slip: over 10 steps the torso
+    position from footprints, encoders and IMU stays within 2 mm of the
+    truth."""
     assert short_walk.metrics["estimator_error_mm"]["max"] < 2.0
