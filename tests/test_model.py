@@ -145,3 +145,19 @@ def test_robot_stands_under_its_pd_servos():
     sim.AdvanceTo(1.0)
     q = r.plant.GetPositions(ctx)
     assert np.linalg.norm(q[r.index.q_base[4:]] - X0.translation()) < 5e-3
+
+
+def test_every_subpackage_ships():
+    """pyproject lists every handwalk subpackage, so a non-editable install
+    has them all (models/ and diagrams/ ship as handwalk.models/.diagrams)."""
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {
+        ".".join(p.parent.relative_to(root).parts)
+        for p in (root / "handwalk").rglob("__init__.py")
+    }
+    assert found <= listed, f"not shipped: {sorted(found - listed)}"
+    assert {"handwalk.models", "handwalk.diagrams"} <= listed
