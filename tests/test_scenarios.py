@@ -104,3 +104,19 @@ def test_estimator_tracks_ground_truth_while_stepping(short_walk):
     position from footprints, encoders and IMU stays within 2 mm of the
     truth."""
     assert short_walk.metrics["estimator_error_mm"]["max"] < 2.0
+
+
+def test_out_of_reach_hand_engages_the_emergency_once_without_nans(caplog):
+    """A hand commanded 1 m out of reach: no exception and no NaN; the
+    release emergency engages, is logged once and is counted in metrics,
+    and the robot keeps standing."""
+    s = _scenario("stand", duration_s=0.4, settle_s=0.1)
+    s.hand_command.kind = "fixed"
+    s.hand_command.offset_m = [1.0, 0.0, 0.0]
+    with caplog.at_level("WARNING", logger="handwalk.systems.compensator"):
+        result = run_scenario(s, out_dir=None, record=False)
+    m = result.metrics
+    assert m["ik_emergencies"] == 1
+    assert sum("emergency mode release" in r.getMessage() for r in caplog.records) == 1
+    assert m["fell"] is False
+    assert np.all(np.isfinite(result.series["joints"]))
