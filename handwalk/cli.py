@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -33,6 +34,18 @@ def _resolve_scenario(arg: str) -> Path:
     raise UserInputError(f"{arg}: no such scenario file or shipped scenario (see 'handwalk list')")
 
 
+def _check_output_folder(out: Path) -> None:
+    """Fails before any simulation if ``out`` cannot hold the results."""
+    if out.exists() and not out.is_dir():
+        raise UserInputError(f"{out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserInputError(f"{out}: cannot create the output folder ({exc.strerror})") from None
+    if not os.access(out, os.W_OK):
+        raise UserInputError(f"{out}: the output folder is not writable")
+
+
 def _cmd_list(args) -> int:
     from handwalk.model.robot import diagrams_dir
     from handwalk.scenarios.schema import load_scenario
@@ -51,6 +64,7 @@ def _cmd_run(args) -> int:
         scenario.duration_s = args.duration
         scenario.settle_s = min(scenario.settle_s, 0.5 * args.duration)
         validate(scenario)
+    _check_output_folder(Path(args.out))
     from handwalk.scenarios.run import run_scenario  # heavy: after the input is checked
 
     result = run_scenario(scenario, args.out, record=not args.no_recording)
@@ -63,6 +77,7 @@ def _cmd_run(args) -> int:
 def _cmd_bench(args) -> int:
     from handwalk.bench import run_bench
 
+    _check_output_folder(Path(args.out))
     run_bench(Path(args.out), only=args.only)
     print(f"wrote {Path(args.out) / 'bench.json'}")
     return 0

@@ -72,6 +72,7 @@ def test_hand_command_step_reaches_the_arm_command_one_tick_later():
     rig = Rig()
     rig.advance(0.0205)
     before = rig.command()[robot_model.ARM["r"]].copy()
+    left_before = rig.command()[robot_model.ARM["l"]].copy()
     moved = rig.hands.copy()
     moved[HAND_SLOT["r"].start + 9 + 1] += 0.01  # 1 cm to the left
     rig.fix("desired_hand_poses", moved)
@@ -80,7 +81,8 @@ def test_hand_command_step_reaches_the_arm_command_one_tick_later():
     assert np.abs(after - before).max() > 1e-3
     _, p_TH = arm_chain("r").forward(after)
     assert rig.posture.X_WT.multiply(p_TH)[1] == pytest.approx(moved[HAND_SLOT["r"].start + 10], abs=1e-4)
-    np.testing.assert_array_equal(rig.command()[robot_model.ARM["l"]], before * 0 + rig.command()[robot_model.ARM["l"]])
+    # The left hand's command did not change, so neither does its arm.
+    np.testing.assert_allclose(rig.command()[robot_model.ARM["l"]], left_before, atol=1e-9)
 
 
 def test_nan_hand_command_is_rejected_counted_and_the_last_valid_kept():
@@ -108,6 +110,14 @@ def test_unreachable_hand_engages_the_emergency_once_and_never_nans(mode):
     assert c[2] == 1  # one event on the right arm
     assert c[4] != 0  # still in its emergency status
     assert np.all(np.isfinite(rig.command()))
+    ff = rig.system.GetOutputPort("feedforward_torque").Eval(rig.context)
+    if mode is EmergencyMode.LIMP:
+        # The power cut takes the gravity feed-forward with it ...
+        np.testing.assert_array_equal(ff[robot_model.ARM["r"]], 0.0)
+    else:
+        # ... while a released arm is still held up.
+        assert np.abs(ff[robot_model.ARM["r"]]).max() > 1.0
+    assert np.abs(ff[robot_model.ARM["l"]]).max() > 1.0
 
 
 def test_torso_correction_saturates_at_its_bound():

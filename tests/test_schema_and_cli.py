@@ -37,6 +37,10 @@ def _write(tmp_path, text: str):
         ("name: x\nduration_s: 1\nhand_command: {kind: wave}\n", "hand_command.kind"),
         ("name: x\nduration_s: 1\nhand_command: {emergency: {r: explode}}\n", "hand_command.emergency.r"),
         ("name: x\nduration_s: 1\nmodel_error: {mass_scale: .nan}\n", "model_error.mass_scale"),
+        ("name: x\nduration_s: [1.0\n", "YAML syntax error at line"),
+        ("name: x\nseed: -1\n", "seed"),
+        ("name: x\nhand_command: {moving: [r, r]}\n", "hand_command.moving"),
+        ("# nothing but a comment\n", "holds no scenario"),
     ],
 )
 def test_bad_scenarios_name_the_key_and_the_file(tmp_path, text, key):
@@ -45,6 +49,20 @@ def test_bad_scenarios_name_the_key_and_the_file(tmp_path, text, key):
     message = str(exc.value)
     assert "\n" not in message
     assert "bad.yaml" in message and key in message
+
+
+def test_non_utf8_file_is_a_scenario_error(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_bytes(b"name: \xff\xfe\n")
+    with pytest.raises(ScenarioError, match="not a UTF-8 text file"):
+        load_scenario(p)
+
+
+def test_output_path_that_is_a_file_fails_before_simulating(tmp_path, capsys):
+    blocker = tmp_path / "out"
+    blocker.write_text("not a folder")
+    assert main(["run", "stand", "--out", str(blocker)]) == 2
+    assert "not a folder" in capsys.readouterr().err
 
 
 def test_missing_file_is_a_scenario_error(tmp_path):

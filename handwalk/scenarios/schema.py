@@ -17,6 +17,7 @@ import re
 import typing
 from pathlib import Path
 
+import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from handwalk.errors import ScenarioError
@@ -158,6 +159,7 @@ def _finite(*values: float) -> bool:
 def validate(s: Scenario) -> None:
     """Raises :class:`ScenarioError` naming the first bad key."""
     _check(bool(s.name), "name", "must be a non-empty string")
+    _check(isinstance(s.seed, int) and 0 <= s.seed < 2**32, "seed", f"must be an integer in [0, 2^32), got {s.seed}")
     _check(_finite(s.duration_s) and s.duration_s > 0.0, "duration_s", f"must be > 0, got {s.duration_s}")
     _check(
         _finite(s.settle_s) and 0.0 <= s.settle_s < s.duration_s,
@@ -165,7 +167,8 @@ def validate(s: Scenario) -> None:
     )
     h = s.hand_command
     _check(h.kind in HAND_COMMAND_KINDS, "hand_command.kind", f"must be one of {HAND_COMMAND_KINDS}, got {h.kind!r}")
-    _check(all(m in SIDES for m in h.moving), "hand_command.moving", f"sides must be 'l' or 'r', got {h.moving}")
+    _check(all(m in SIDES for m in h.moving) and len(set(h.moving)) == len(h.moving),
+           "hand_command.moving", f"sides must be distinct 'l' or 'r', got {h.moving}")
     _check(len(h.offset_m) == 3 and _finite(*h.offset_m), "hand_command.offset_m", "must be 3 finite numbers")
     _check(_finite(h.radius_m) and h.radius_m >= 0.0, "hand_command.radius_m", f"must be >= 0, got {h.radius_m}")
     _check(_finite(h.period_s) and h.period_s > 0.0, "hand_command.period_s", f"must be > 0, got {h.period_s}")
@@ -234,10 +237,20 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"{path}: no such scenario file")
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path.name}: not a UTF-8 text file") from None
+    if not text.strip() or all(line.lstrip().startswith("#") or not line.strip() for line in text.splitlines()):
+        raise ScenarioError(f"{path.name}: the file holds no scenario")
     try:
         scenario = yaml_load_typed(schema=Scenario, data=text)
-    except (RuntimeError, ValueError, TypeError) as exc:
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise ScenarioError(f"{path.name}: YAML syntax error{where}: {problem}") from None
+    except (RuntimeError, ValueError, TypeError, AttributeError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ScenarioError(f"{path.name}: {_name_bad_value(text, first)}") from None
     try:

@@ -297,8 +297,13 @@ class BalanceCompensator(LeafSystem):
         # 5. Desired joint state for the servos, and their gravity load.
         cmd[:n] = q
         cmd[n:] = v
+        ff = discrete_state.get_mutable_value(self._ff)
         if int(round(context.get_time() / dt)) % GRAVITY_REFRESH_TICKS == 0:
-            discrete_state.get_mutable_value(self._ff)[self._ff_cols] = self._gravity_torques(q)
+            ff[self._ff_cols] = self._gravity_torques(q)
+        for k, side in enumerate(SIDES):
+            # A limp arm has lost its power: no gravity torque either.
+            if counters[STATUS_L + k] == ArmStatus.LIMP:
+                ff[self._arm[side]] = 0.0
         primed_value[0] = 1.0
         timing = discrete_state.get_mutable_value(self._timing)
         timing[tick_timer.bin_of((time.perf_counter() - start) * 1e6)] += 1
