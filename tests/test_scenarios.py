@@ -120,3 +120,29 @@ def test_out_of_reach_hand_engages_the_emergency_once_without_nans(caplog):
     assert sum("emergency mode release" in r.getMessage() for r in caplog.records) == 1
     assert m["fell"] is False
     assert np.all(np.isfinite(result.series["joints"]))
+
+
+def test_a_hard_push_topples_the_standing_robot_and_the_fall_is_detected():
+    """A 60 N·s push on the torso (300 N for 0.2 s) at t = 0.3 s: the
+    ground-truth fall detector fires, after the push began."""
+    from handwalk.scenarios.schema import PushConfig
+
+    s = _scenario("stand", duration_s=2.0, settle_s=0.1)
+    s.push = PushConfig(time_s=0.3, duration_s=0.2, force_n=[300.0, 0.0, 0.0])
+    m = run_scenario(s, out_dir=None, record=False).metrics
+    assert m["fell"] is True
+    assert m["fall_time_s"] > 0.3
+
+
+@pytest.mark.parametrize("name, falls", [
+    ("fixed_hand_model_error", False),
+    ("fixed_hand_model_error_no_feedback", True),
+])
+def test_model_error_pair(name, falls):
+    """Sec. 4: with every link's CoM 6.5 cm off the controllers' model the
+    robot completes its 10 steps only with the sensor feedback on."""
+    m = run_scenario(_scenario(name), out_dir=None, record=False).metrics
+    assert m["fell"] is falls
+    if not falls:
+        assert m["steps"] == 10
+        assert m["hand_error_mm"]["right"]["p2p"] <= 5.0

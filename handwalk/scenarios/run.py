@@ -18,6 +18,7 @@ from handwalk.kinematics.rotations import quaternion_to_matrix
 from handwalk.scenarios import metrics as M
 from handwalk.scenarios.build import BuiltScenario, build_scenario, set_initial_conditions
 from handwalk.scenarios.schema import Scenario
+from handwalk.systems.compensator import EMERGENCIES_L, EMERGENCIES_R, REJECTED
 from handwalk.util.atomic import write_json, write_text
 
 log = logging.getLogger(__name__)
@@ -89,6 +90,18 @@ def collect_series(built: BuiltScenario, context) -> dict:
     }
 
 
+def _fall_time(series: dict, fall_index) -> float:
+    """When the fall began (s): the first sample with the torso too low or
+    tilted, or the first contact sample with a non-sole body on the ground."""
+    times = []
+    if fall_index is not None:
+        times.append(float(series["t"][fall_index]))
+    touched = np.nonzero(series["contact"][:, 4] > 0.5)[0]
+    if touched.size:
+        times.append(float(series["t_contact"][touched[0]]))
+    return min(times)
+
+
 def compute_metrics(scenario: Scenario, built: BuiltScenario, context, series: dict, wall_s: float) -> dict:
     t = series["t"]
     after = t >= scenario.settle_s
@@ -98,7 +111,8 @@ def compute_metrics(scenario: Scenario, built: BuiltScenario, context, series: d
         cmd = series["hand_cmd"][s][after]
         hand_error[name] = M.error_stats_mm(cmd, series["hand_true"][s][after])
         hand_error_enc[name] = M.error_stats_mm(cmd, series["hand_encoder"][s][after])
-    fell, _ = M.fall_detected(series["R_WT"], series["p_WT"], series["contact"][:, 4])
+    fell, fall_index = M.fall_detected(series["R_WT"], series["p_WT"], series["contact"][:, 4])
+    fall_time = _fall_time(series, fall_index) if fell else None
     margins = series["contact"][:, 2]
     margins = margins[np.isfinite(margins) & (series["t_contact"] >= scenario.settle_s)]
     comp = built.systems["compensator"]
@@ -114,15 +128,19 @@ def compute_metrics(scenario: Scenario, built: BuiltScenario, context, series: d
         "wall_time_s": round(wall_s, 3),
         "realtime_factor": round(sim_time / wall_s, 3),
         "fell": fell,
+        **({"fall_time_s": round(fall_time, 3)} if fall_time is not None else {}),
         "steps": steps,
         "settle_s": scenario.settle_s,
         "hand_error_mm": hand_error,
         "hand_error_encoder_mm": hand_error_enc,
         "compensator_tick_us": M.tick_stats(histogram),
-        "ik_emergencies": int(counters[1] + counters[2]),
-        "rejected_hand_commands": int(counters[0]),
+        "ik_emergencies": int(counters[EMERGENCIES_L] + counters[EMERGENCIES_R]),
+        "rejected_hand_commands": int(counters[REJECTED]),
         "estimator_error_mm": M.error_stats_mm(series["p_WT"], series["p_WT_est"]),
     }
+    if scenario.walking.enabled:
+        start, end = series["p_WT"][0], series["p_WT"][-1]
+        metrics["task"] = {"walk_distance_m": round(float(np.linalg.norm(end[:2] - start[:2])), 3)}
     if margins.size:
         metrics["zmp_margin_mm_min"] = round(float(margins.min()) * 1e3, 2)
     generator = built.systems.get("pattern_generator")
