@@ -41,6 +41,7 @@ class GenerationLog:
     window_start_s: tuple[float, ...] = ()
     iterations: tuple[int, ...] = ()
     zmp_error_max: tuple[float, ...] = ()
+    arm_ik_ok: tuple[bool, ...] = ()
     failures: tuple[str, ...] = ()
 
     def __copy__(self):
@@ -53,13 +54,16 @@ class GenerationLog:
     def count(self) -> int:
         return len(self.wall_ms)
 
-    def appended(self, wall_ms: float, window_start_s: float, iterations: int, zmp_error_max: float) -> "GenerationLog":
+    def appended(
+        self, wall_ms: float, window_start_s: float, iterations: int, zmp_error_max: float, arm_ik_ok: bool = True
+    ) -> "GenerationLog":
         return dataclasses.replace(
             self,
             wall_ms=self.wall_ms + (wall_ms,),
             window_start_s=self.window_start_s + (window_start_s,),
             iterations=self.iterations + (iterations,),
             zmp_error_max=self.zmp_error_max + (zmp_error_max,),
+            arm_ik_ok=self.arm_ik_ok + (arm_ik_ok,),
         )
 
     def failed(self, message: str) -> "GenerationLog":
@@ -76,6 +80,7 @@ class GenerationLog:
 def _hands_from_vector(v: np.ndarray) -> fm.ConstantHands:
     R, p = zip(*(unpack_hand(np.asarray(v, dtype=float), s) for s in SIDES))
     return fm.ConstantHands(np.array(R), np.array(p))
+
 
 
 class WalkingPatternGenerator(LeafSystem):
@@ -152,9 +157,9 @@ class WalkingPatternGenerator(LeafSystem):
             raise ValueError(f"step_plan must carry a StepPlan, got {type(plan).__name__}")
         previous = context.get_abstract_state(self._reference_index).get_value()
         log = context.get_abstract_state(self._log_index).get_value()
-        hands = _hands_from_vector(self._hands_port.Eval(context))
         wall0 = time.perf_counter()
         try:
+            hands = _hands_from_vector(self._hands_port.Eval(context))
             reference, report = fm.generate(plan, hands, previous, context.get_time(), self._params)
         except (fm.GenerationError, ValueError) as err:
             # Keep the current reference (it ends standing) and record why.
@@ -165,7 +170,7 @@ class WalkingPatternGenerator(LeafSystem):
         state.get_mutable_abstract_state(self._reference_index).set_value(reference)
         state.get_mutable_abstract_state(self._plan_index).set_value(plan)
         state.get_mutable_abstract_state(self._log_index).set_value(
-            log.appended(wall_ms, reference.t0, report.iterations, min(report.zmp_error_max))
+            log.appended(wall_ms, reference.t0, report.iterations, min(report.zmp_error_max), report.arm_ik_ok)
         )
         return EventStatus.Succeeded()
 
