@@ -95,6 +95,7 @@ class CompensatorSettings:
 # Counter slots in the "counters" state.
 REJECTED, EMERGENCIES_L, EMERGENCIES_R, STATUS_L, STATUS_R = range(5)
 
+_LIMP_CODE = float(ArmStatus.LIMP)
 _ARM_STATUS = {int(status): status for status in ArmStatus}  # a lookup is cheaper than ArmStatus(x)
 _ARM_ZEROS = (0.0,) * 7
 
@@ -282,6 +283,7 @@ class BalanceCompensator(LeafSystem):
                 v_meas[cols] if self._reads_encoders else _ARM_ZEROS,
                 _ARM_STATUS[int(counters[STATUS_L + k])],
             ))
+        arm_status = [0.0, 0.0]
         for k, (side, arm) in enumerate(zip(SIDES, arm_commands_tick(requests, dt, s.arm_ik))):
             if arm.engaged:
                 counters[EMERGENCIES_L + k] += 1
@@ -289,7 +291,7 @@ class BalanceCompensator(LeafSystem):
                     "t=%.3f s: %s hand target unreachable by the arm IK; emergency mode %s",
                     context.get_time(), side, s.emergency[k].value,
                 )
-            counters[STATUS_L + k] = float(arm.status)
+            counters[STATUS_L + k] = arm_status[k] = float(arm.status)
             cols = self._arm[side]
             q[cols] = arm.q
             v[cols] = arm.v if primed else _ARM_ZEROS
@@ -297,13 +299,13 @@ class BalanceCompensator(LeafSystem):
         # 5. Desired joint state for the servos, and their gravity load.
         cmd[:n] = q
         cmd[n:] = v
-        ff = discrete_state.get_mutable_value(self._ff)
         if int(round(context.get_time() / dt)) % GRAVITY_REFRESH_TICKS == 0:
+            ff = discrete_state.get_mutable_value(self._ff)
             ff[self._ff_cols] = self._gravity_torques(q)
         for k, side in enumerate(SIDES):
             # A limp arm has lost its power: no gravity torque either.
-            if counters[STATUS_L + k] == ArmStatus.LIMP:
-                ff[self._arm[side]] = 0.0
+            if arm_status[k] == _LIMP_CODE:
+                discrete_state.get_mutable_value(self._ff)[self._arm[side]] = 0.0
         primed_value[0] = 1.0
         timing = discrete_state.get_mutable_value(self._timing)
         timing[tick_timer.bin_of((time.perf_counter() - start) * 1e6)] += 1
