@@ -35,11 +35,9 @@ def hand_positions(R_WT: np.ndarray, p_WT: np.ndarray, joints: np.ndarray) -> di
 
 def error_stats_mm(commanded: np.ndarray, actual: np.ndarray) -> dict[str, float]:
     """RMS and maximum of the position error norm, and the largest
-    peak-to-peak width over x, y, z of the actual position (the paper's
-    "oscillation width"), all in mm, for ``(N, 3)`` arrays in m.
-
-    The peak-to-peak width is of the error (actual − commanded), so a moving
-    command does not count as oscillation.
+    peak-to-peak width over x, y, z of the error (actual − commanded): the
+    paper's "oscillation width", which a moving command does not inflate.
+    All in mm, for ``(N, 3)`` arrays in m (world frame).
     """
     e = actual - commanded
     norm = np.linalg.norm(e, axis=1)
