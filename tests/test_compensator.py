@@ -98,6 +98,24 @@ def test_nan_hand_command_is_rejected_counted_and_the_last_valid_kept():
     assert np.all(np.isfinite(rig.command()))
 
 
+def test_hand_command_whose_orientation_is_not_a_rotation_is_rejected():
+    """A finite but invalid orientation (scaled, or a reflection) is
+    rejected at the port like a NaN: counted, the last valid one kept."""
+    rig = Rig()
+    rig.advance(0.0105)
+    good = rig.command().copy()
+    bad = rig.hands.copy()
+    bad[HAND_SLOT["l"].start : HAND_SLOT["l"].start + 9] *= 1e3
+    rig.fix("desired_hand_poses", bad)
+    rig.advance(0.0155)
+    mirrored = rig.hands.copy()
+    mirrored[HAND_SLOT["r"].start : HAND_SLOT["r"].start + 3] *= -1.0  # det = −1
+    rig.fix("desired_hand_poses", mirrored)
+    rig.advance(0.0205)
+    assert rig.counters()[REJECTED] == 10
+    np.testing.assert_allclose(rig.command(), good, atol=1e-9)
+
+
 @pytest.mark.parametrize("mode", [EmergencyMode.RELEASE, EmergencyMode.LIMP])
 def test_unreachable_hand_engages_the_emergency_once_and_never_nans(mode):
     rig = Rig(CompensatorSettings(emergency=(EmergencyMode.RELEASE, mode)))

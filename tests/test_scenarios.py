@@ -42,18 +42,31 @@ def test_stand_does_not_fall_and_tracks_the_circle(stand):
     assert z.max() - z.min() > 0.05
 
 
-def test_stand_ground_truth_never_reaches_the_controllers(stand):
-    """The compensator and the estimator read only sensor ports: none of
-    their inputs is connected to the simulated plant's state output."""
-    diagram = stand.built.diagram
-    plant = stand.built.robot.plant
-    truth = {plant.get_state_output_port().get_index()}
-    for system in (stand.built.systems["compensator"], stand.built.systems["estimator"]):
-        for i in range(system.num_input_ports()):
-            src = diagram.connection_map().get((system, system.get_input_port(i).get_index()))
-            if src is not None:
-                source_system, port = src
-                assert not (source_system is plant and port in truth)
+def test_ground_truth_reaches_the_controllers_only_through_the_sensors():
+    """In the walking Diagram, every path upstream from a controller input
+    to the simulated plant passes through a sensor system (encoders, IMU,
+    F/T, ZMP): no controller reads the plant's true state directly."""
+    from handwalk.scenarios.build import build_scenario
+
+    built = build_scenario(_scenario("fixed_hand"))
+    sensors = built.systems["sensors"]
+    boundary = {id(sensors.encoders), id(sensors.imu), id(sensors.force_torque), id(sensors.zmp)}
+    plant = built.robot.plant
+    sources = {}
+    for (dst, dst_port), (src, src_port) in built.diagram.connection_map().items():
+        sources.setdefault(id(dst), []).append(src)
+    controllers = [built.systems[k] for k in
+                   ("compensator", "estimator", "pattern_generator", "reference_sampler", "footsteps", "hand_command")]
+    for controller in controllers:
+        stack, seen = [controller], set()
+        while stack:
+            system = stack.pop()
+            for src in sources.get(id(system), []):
+                assert src is not plant, f"{controller.get_name()} reads the plant through {system.get_name()}"
+                if id(src) in boundary or id(src) in seen:
+                    continue
+                seen.add(id(src))
+                stack.append(src)
 
 
 def test_stand_writes_metrics_plot_and_an_offline_recording(tmp_path):

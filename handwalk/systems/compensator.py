@@ -28,6 +28,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.kinematics.arm_ik import (
     ArmIkParams,
     ArmRequest,
@@ -45,7 +46,6 @@ from handwalk.walking.balance import ComplianceGains, compliance_step_scalar
 
 log = logging.getLogger(__name__)
 
-CONTROL_PERIOD_S = 1e-3
 #: The gravity feed-forward changes with the posture, slowly next to 1 ms:
 #: refreshing it at 100 Hz keeps its cost (about 35 µs) out of most ticks.
 GRAVITY_REFRESH_TICKS = 10
@@ -210,11 +210,12 @@ class BalanceCompensator(LeafSystem):
         q_prev = q[:]
         ref = self._ref.Eval(context).tolist()
 
-        # 1. The hand command, rejected at the port if it is not finite.
+        # 1. The hand command, rejected at the port if it is not finite or
+        #    its orientations are not rotations.
         hands_in = self._hands.Eval(context)
         hand_target = discrete_state.get_mutable_value(self._hand_target)
         hands = hands_in.tolist()
-        if all(map(math.isfinite, hands)):
+        if all(map(math.isfinite, hands)) and _rotations_valid(hands, self._hand_slot):
             hand_target[:] = hands_in
         elif primed:
             counters[REJECTED] += 1
@@ -317,6 +318,25 @@ def _as_slice(columns: np.ndarray) -> slice:
     if list(columns) != list(range(first, last + 1)):
         raise ValueError(f"joint columns {columns} are not contiguous")
     return slice(first, last + 1)
+
+
+def _rotations_valid(hands, slots, tolerance: float = 1e-6) -> bool:
+    """Whether every hand's R block (row-major, at hands[r0:r0 + 9]) is a
+    rotation: orthonormal rows within ``tolerance`` and a positive
+    determinant. On plain floats, as the tick needs."""
+    for r0, _ in slots:
+        a0, a1, a2, b0, b1, b2, c0, c1, c2 = hands[r0:r0 + 9]
+        if (
+            abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) > tolerance
+            or abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) > tolerance
+            or abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) > tolerance
+            or abs(a0 * b0 + a1 * b1 + a2 * b2) > tolerance
+            or abs(a0 * c0 + a1 * c1 + a2 * c2) > tolerance
+            or abs(b0 * c0 + b1 * c1 + b2 * c2) > tolerance
+            or (a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1 + (a0 * b1 - a1 * b0) * c2 <= 0.0
+        ):
+            return False
+    return True
 
 
 def _in_torso(R_WT, p_WT, hands, r0, p0):

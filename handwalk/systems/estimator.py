@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.kinematics.dead_reckoning import (
     footprint_of_scalar,
     quaternion_rotation,
@@ -19,7 +20,6 @@ from handwalk.kinematics.dead_reckoning import (
 from handwalk.model import robot as robot_model
 from handwalk.systems.hand_pose_vector import POSE_SIZE
 
-CONTROL_PERIOD_S = 1e-3
 SIDE_CODE = {"l": 0.0, "r": 1.0}
 CODE_SIDE = ("l", "r")
 

@@ -13,9 +13,9 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT
 
-CONTROL_PERIOD_S = 1e-3
 
 
 def circle_offset(t: float, radius_m: float, period_s: float) -> np.ndarray:

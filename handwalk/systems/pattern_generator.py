@@ -22,13 +22,14 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import EventStatus, LeafSystem
 
+from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, unpack_hand
 from handwalk.walking import fast_method as fm
 from handwalk.walking.gait import SIDES, StepPlan
 from handwalk.walking.reference import WalkingReference
 
 #: Rate at which the generator looks for a new plan (s): the control period.
-CHECK_PERIOD_S = 1e-3
+CHECK_PERIOD_S = CONTROL_PERIOD_S
 
 
 @dataclasses.dataclass(frozen=True)

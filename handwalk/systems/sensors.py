@@ -78,11 +78,10 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import Adder, MatrixGain
 from pydrake.systems.sensors import Gyroscope
 
+from handwalk.constants import GRAVITY
 from handwalk.model import spec
 from handwalk.model.plant import SimulatedRobot
 
-#: Standard gravity (m/s²), as in Drake's default plant.
-GRAVITY = 9.81
 #: Below this total normal force (N) the robot is taken to be in the air and
 #: the ZMP is undefined; p_WZ then reports the midpoint between the soles.
 MIN_NORMAL_FORCE_N = 10.0

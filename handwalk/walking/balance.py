@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-GRAVITY = 9.81
+from handwalk.constants import GRAVITY
 
 
 @dataclasses.dataclass(frozen=True)

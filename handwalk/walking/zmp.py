@@ -42,10 +42,8 @@ import functools
 
 import numpy as np
 
+from handwalk.constants import GRAVITY
 from handwalk.kinematics.chain import Tree, robot_tree
-
-GRAVITY = 9.81  # m/s²
-
 
 
 @dataclasses.dataclass(frozen=True)
