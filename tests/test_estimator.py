@@ -13,7 +13,7 @@ from handwalk.kinematics.dead_reckoning import (
 )
 from handwalk.model import robot
 from handwalk.scenarios.posture import initial_posture
-from handwalk.systems.estimator import CODE_SIDE, DeadReckoningEstimator
+from handwalk.systems.estimator import CODE_SIDE, LIFTOFF_N, TOUCHDOWN_N, DeadReckoningEstimator
 from handwalk.systems.hand_pose_vector import pack_pose
 
 
@@ -23,7 +23,7 @@ def _reference_update(q, wxyz, forces, support, footprints, contact=(True, True)
     R_WT = Quaternion(wxyz / np.linalg.norm(wxyz)).rotation()
     footprints = footprints.copy()
     soles = {s: sole_in_torso(s, q[robot.LEG[s]]) for s in CODE_SIDE}
-    new, contact, _ = support_after(support, contact, forces[0], forces[1], 150.0, 30.0)
+    new, contact, _ = support_after(support, contact, forces[0], forces[1], TOUCHDOWN_N, LIFTOFF_N)
     if new != support:
         p_WT = torso_from_support(R_WT, footprints[CODE_SIDE.index(support)], soles[support][1])
         footprints[CODE_SIDE.index(new)] = footprint_of(R_WT, p_WT, *soles[new])

@@ -20,6 +20,9 @@ from handwalk.kinematics.dead_reckoning import (
 from handwalk.model import robot as robot_model
 from handwalk.systems.hand_pose_vector import POSE_SIZE
 
+#: A foot touches down above this normal force (N) and lifts off below the
+#: second; the wide gap keeps a landing's bounce from counting twice.
+TOUCHDOWN_N, LIFTOFF_N = 150.0, 10.0
 SIDE_CODE = {"l": 0.0, "r": 1.0}
 CODE_SIDE = ("l", "r")
 
@@ -41,8 +44,8 @@ class DeadReckoningEstimator(LeafSystem):
         initial_footprints: np.ndarray,
         initial_torso_pose: np.ndarray,
         initial_support: str = "l",
-        touchdown_force_n: float = 150.0,
-        liftoff_force_n: float = 30.0,
+        touchdown_force_n: float = TOUCHDOWN_N,
+        liftoff_force_n: float = LIFTOFF_N,
     ):
         super().__init__()
         self.set_name("estimator")

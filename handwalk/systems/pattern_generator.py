@@ -83,6 +83,16 @@ def _hands_from_vector(v: np.ndarray) -> fm.ConstantHands:
     return fm.ConstantHands(np.array(R), np.array(p))
 
 
+#: Time constant of the hand-velocity estimate (s): smooths the 1 ms
+#: differences of the command without lagging a walk-paced motion.
+HAND_VELOCITY_FILTER_S = 0.05
+
+
+def _hand_positions(v: np.ndarray) -> np.ndarray:
+    """p_WH of both hands (6,: l then r) from the 24-vector (m)."""
+    return np.concatenate([unpack_hand(v, s)[1] for s in SIDES])
+
+
 
 class WalkingPatternGenerator(LeafSystem):
     """Event-triggered fast ZMP pattern generation (paper Sec. 3).
@@ -121,6 +131,10 @@ class WalkingPatternGenerator(LeafSystem):
         self._reference_index = self.DeclareAbstractState(Value[object](standing))
         self._plan_index = self.DeclareAbstractState(Value[object](None))
         self._log_index = self.DeclareAbstractState(Value[object](GenerationLog()))
+        # The hand command's last positions and filtered velocity (m, m/s),
+        # for the prediction of the hands over the next step (Sec. 6).
+        self._hand_memory = self.DeclareDiscreteState(np.concatenate([_hand_positions(v), np.zeros(6)]))
+        self._check_period = float(check_period)
         self._plan_port = self.DeclareAbstractInputPort("step_plan", Value[object](None))
         self._hands_port = self.DeclareVectorInputPort("desired_hand_poses", HAND_COMMAND_SIZE)
         self.DeclareAbstractOutputPort(
@@ -150,17 +164,28 @@ class WalkingPatternGenerator(LeafSystem):
         return self.GetOutputPort("generation_log")
 
     def _update(self, context, state):
+        hands_now = self._hands_port.Eval(context)
+        memory = context.get_discrete_state(self._hand_memory).get_value()
+        p_now = _hand_positions(hands_now)
+        v_est = memory[6:]
+        if np.isfinite(p_now).all():
+            alpha = self._check_period / (HAND_VELOCITY_FILTER_S + self._check_period)
+            v_est = v_est + alpha * ((p_now - memory[:6]) / self._check_period - v_est)
+            state.get_mutable_discrete_state(self._hand_memory).set_value(np.concatenate([p_now, v_est]))
         plan = self._plan_port.Eval(context) if self._plan_port.HasValue(context) else None
         last = context.get_abstract_state(self._plan_index).get_value()
         if plan is None or plan is last or plan == last:
-            return EventStatus.DidNothing()
+            return EventStatus.Succeeded()
         if not isinstance(plan, StepPlan):
             raise ValueError(f"step_plan must carry a StepPlan, got {type(plan).__name__}")
         previous = context.get_abstract_state(self._reference_index).get_value()
         log = context.get_abstract_state(self._log_index).get_value()
         wall0 = time.perf_counter()
         try:
-            hands = _hands_from_vector(self._hands_port.Eval(context))
+            now = _hands_from_vector(hands_now)
+            hands = fm.ExtrapolatedHands(
+                now.R_WH, now.p_WH, v_est.reshape(2, 3), context.get_time(), plan.params.period
+            )
             reference, report = fm.generate(plan, hands, previous, context.get_time(), self._params)
         except (fm.GenerationError, ValueError) as err:
             # Keep the current reference (it ends standing) and record why.

@@ -129,6 +129,26 @@ class ConstantHands:
 
 
 @dataclasses.dataclass(frozen=True)
+class ExtrapolatedHands:
+    """The paper's hand prediction (Sec. 6): the current command carried on
+    at its current linear velocity over the next ``horizon`` seconds (one
+    step), then held. R_WH ``(2, 3, 3)``, p_WH ``(2, 3)`` m at time t0 (s),
+    v_WH ``(2, 3)`` m/s; orientations are held."""
+
+    R_WH: np.ndarray
+    p_WH: np.ndarray
+    v_WH: np.ndarray
+    t0: float
+    horizon: float
+
+    def poses(self, t):
+        t = np.asarray(t, dtype=float)
+        ahead = np.clip(t - self.t0, 0.0, self.horizon)[None, :, None]
+        p = np.asarray(self.p_WH)[:, None, :] + np.asarray(self.v_WH)[:, None, :] * ahead
+        return np.broadcast_to(np.asarray(self.R_WH)[:, None], (2, t.shape[0], 3, 3)), p
+
+
+@dataclasses.dataclass(frozen=True)
 class HandsOnWalkingFrame:
     """Hands held at a fixed offset from the walking frame B of a walk
     (:func:`gait.walking_frame`): X_WH(t) = X_WB(t) X_BH. B sits on the ground
