@@ -72,6 +72,9 @@ class REF:
 
 
 def pack_reference(p_WT, yaw_T, p_WFl, yaw_l, p_WFr, yaw_r, zmp_xy, support) -> np.ndarray:
+    """The :class:`REF` vector: torso position p_WT (m) and yaw (rad), the
+    left and right sole positions p_WF (m) and yaws (rad), the desired ZMP
+    (x, y) (m), all in world, and the support code (SUPPORT_*)."""
     v = np.zeros(REF.size)
     v[REF.torso_p] = p_WT
     v[REF.torso_yaw] = yaw_T
@@ -86,6 +89,10 @@ def pack_reference(p_WT, yaw_T, p_WFl, yaw_l, p_WFr, yaw_r, zmp_xy, support) -> 
 
 @dataclasses.dataclass(frozen=True)
 class CompensatorSettings:
+    """feedback: the balance feedback on or off (hands and feet are always
+    kept); gains: the torso compliance; emergency: each arm's emergency mode,
+    left then right; arm_ik: the Eq. 7 parameters."""
+
     feedback: bool = True
     gains: ComplianceGains = ComplianceGains()
     emergency: tuple[EmergencyMode, EmergencyMode] = (EmergencyMode.RELEASE, EmergencyMode.RELEASE)

@@ -15,6 +15,7 @@ HAND_SLOT = {"l": slice(0, POSE_SIZE), "r": slice(POSE_SIZE, 2 * POSE_SIZE)}
 
 
 def pack_pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The 12-vector of a pose X_AB: R_AB row-major, then p_AB (m)."""
     return np.concatenate([np.asarray(R, dtype=float).reshape(9), np.asarray(p, dtype=float)])
 
 
@@ -24,8 +25,10 @@ def unpack_pose(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pack_hands(R_WHl, p_WHl, R_WHr, p_WHr) -> np.ndarray:
+    """The 24-vector hand command: left then right hand TCP pose in world (m)."""
     return np.concatenate([pack_pose(R_WHl, p_WHl), pack_pose(R_WHr, p_WHr)])
 
 
 def unpack_hand(v: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """R_WH (3, 3) and p_WH (3,) (m) of hand ``side`` in a hand command."""
     return unpack_pose(v[HAND_SLOT[side]])
