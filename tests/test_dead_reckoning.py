@@ -1,7 +1,6 @@
 """Dead reckoning from the support foot (handwalk.kinematics.dead_reckoning)."""
 
 import numpy as np
-import pytest
 
 from handwalk.kinematics.dead_reckoning import (
     footprint_of,
@@ -9,9 +8,8 @@ from handwalk.kinematics.dead_reckoning import (
     support_after,
     torso_from_support,
 )
-from handwalk.kinematics.rotations import rot_x, rot_y, rot_z
+from handwalk.kinematics.rotations import rot_z
 from handwalk.model import robot
-
 
 def test_torso_pose_round_trips_through_the_support_footprint():
     """A torso placed anywhere over a flat support foot is recovered exactly
@@ -29,7 +27,6 @@ def test_torso_pose_round_trips_through_the_support_footprint():
         fp = footprint_of(R_WT, p_WT, R_TS, p_TS)
         np.testing.assert_allclose(fp, [p_WS[0], p_WS[1], yaw], atol=1e-12)
         np.testing.assert_allclose(torso_from_support(R_WT, fp, p_TS), p_WT, atol=1e-12)
-
 
 def test_support_switches_at_touchdown_with_hysteresis():
     """A foot counts as down above 150 N and up below 30 N; the support

@@ -11,7 +11,6 @@ DT = 0.005
 
 
 def _dense(lo, d, up):
-    n = d.shape[0]
     return np.diag(d) + np.diag(lo[1:], -1) + np.diag(up[:-1], 1)
 
 

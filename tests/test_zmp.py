@@ -7,7 +7,6 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import MultibodyForces
 
-from handwalk.kinematics.chain import robot_tree
 from handwalk.model import robot
 from handwalk.model.plant import make_nominal_model
 from handwalk.walking.zmp import GRAVITY, multibody_zmp, whole_body_zmp
@@ -101,7 +100,6 @@ def test_zmp_matches_inverse_dynamics_cop():
 def test_static_zmp_is_com():
     """Standing still, the ZMP is the ground projection of the CoM and the
     Eq. 5 coefficient is the CoM height over g."""
-    tree = robot_tree()
     N = 5
     X = robot.nominal_torso_pose(0.1, -0.2, 0.3)
     R = np.broadcast_to(X.rotation().matrix(), (N, 3, 3))

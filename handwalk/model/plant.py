@@ -17,10 +17,8 @@ import numpy as np
 from pydrake.geometry import (
     Box,
     CollisionFilterDeclaration,
-    GeometrySet,
     HalfSpace,
     ProximityProperties,
-    Role,
     SceneGraph,
     AddContactMaterial,
 )

@@ -133,6 +133,15 @@ GRIPPER = {s: _span((f"{s}_gripper",)) for s in spec.SIDES}
 NUM_JOINTS = len(spec.ACTUATED_JOINTS)
 
 
+def as_slice(columns: np.ndarray) -> slice:
+    """Contiguous joint columns (e.g. :data:`LEG` ``["l"]``) as a slice, which
+    plain Python lists index cheaply in the 1 kHz loops."""
+    first, last = int(columns[0]), int(columns[-1])
+    if [int(c) for c in columns] != list(range(first, last + 1)):
+        raise ValueError(f"joint columns {list(columns)} are not contiguous")
+    return slice(first, last + 1)
+
+
 def joint_limits() -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper limits of the actuated joints, actuator order."""
     lo = np.array([spec.JOINT_BY_NAME[n].lower for n in spec.ACTUATED_JOINTS])

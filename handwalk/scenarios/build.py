@@ -17,7 +17,7 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from handwalk.kinematics.arm_ik import EmergencyMode
 from handwalk.model.plant import SimulatedRobot, add_simulated_robot, apply_mass_error

@@ -8,8 +8,6 @@ kinematics to machine precision.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from handwalk.kinematics.chain import arm_chain
@@ -69,6 +67,3 @@ def hand_command_positions(hand_log: np.ndarray) -> dict[str, np.ndarray]:
     """Commanded p_WH ``(N, 3)`` per hand from the logged 24-vectors ``(N, 24)``."""
     return {s: hand_log[:, HAND_SLOT[s].start + 9 : HAND_SLOT[s].start + 12] for s in "lr"}
 
-
-def finite_or_none(x: float) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)

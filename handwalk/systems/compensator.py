@@ -133,8 +133,8 @@ class BalanceCompensator(LeafSystem):
         q0 = robot_model.nominal_joint_angles() if initial_joints is None else np.asarray(initial_joints)
         n = robot_model.NUM_JOINTS
         self._n = n
-        self._leg = {side: _as_slice(robot_model.LEG[side]) for side in SIDES}
-        self._arm = {side: _as_slice(robot_model.ARM[side]) for side in SIDES}
+        self._leg = {side: robot_model.as_slice(robot_model.LEG[side]) for side in SIDES}
+        self._arm = {side: robot_model.as_slice(robot_model.ARM[side]) for side in SIDES}
         self._hand_slot = [(HAND_SLOT[side].start, HAND_SLOT[side].start + 9) for side in SIDES]
         self._q_fixed = q0.copy()  # neck and grippers hold their posture
         # RELEASE never reads the encoders: without a LIMP arm the tick skips
@@ -176,13 +176,6 @@ class BalanceCompensator(LeafSystem):
         self.DeclareStateOutputPort("counters", self._counters)
         self.DeclareStateOutputPort("tick_histogram", self._timing)
         self.DeclareStateOutputPort("feedforward_torque", self._ff)
-
-    # -- ports --------------------------------------------------------------
-    def reference_input(self):
-        return self._ref
-
-    def hands_input(self):
-        return self._hands
 
     def _gravity_torques(self, q: list) -> np.ndarray:
         """Actuator torques that hold the commanded arm, neck and gripper
@@ -317,14 +310,6 @@ class BalanceCompensator(LeafSystem):
         primed_value[0] = 1.0
         timing = discrete_state.get_mutable_value(self._timing)
         timing[tick_timer.bin_of((time.perf_counter() - start) * 1e6)] += 1
-
-
-def _as_slice(columns: np.ndarray) -> slice:
-    """Contiguous joint columns as a slice, which plain lists index cheaply."""
-    first, last = int(columns[0]), int(columns[-1])
-    if list(columns) != list(range(first, last + 1)):
-        raise ValueError(f"joint columns {columns} are not contiguous")
-    return slice(first, last + 1)
 
 
 def _rotations_valid(hands, slots, tolerance: float = 1e-6) -> bool:

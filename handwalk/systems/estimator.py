@@ -18,7 +18,6 @@ from handwalk.kinematics.dead_reckoning import (
     torso_from_support_scalar,
 )
 from handwalk.model import robot as robot_model
-from handwalk.systems.hand_pose_vector import POSE_SIZE
 
 #: A foot touches down above this normal force (N) and lifts off below the
 #: second; the wide gap keeps a landing's bounce from counting twice.
@@ -50,13 +49,7 @@ class DeadReckoningEstimator(LeafSystem):
         super().__init__()
         self.set_name("estimator")
         n = robot_model.NUM_JOINTS
-        # Contiguous leg columns as slices, which plain lists index cheaply.
-        self._leg = {}
-        for side in CODE_SIDE:
-            cols = [int(c) for c in robot_model.LEG[side]]
-            if cols != list(range(cols[0], cols[-1] + 1)):
-                raise ValueError(f"the {side} leg's joint columns {cols} are not contiguous")
-            self._leg[side] = slice(cols[0], cols[-1] + 1)
+        self._leg = {side: robot_model.as_slice(robot_model.LEG[side]) for side in CODE_SIDE}
         self._on = float(touchdown_force_n)
         self._off = float(liftoff_force_n)
         self._q = self.DeclareVectorInputPort("joint_positions", n)
@@ -108,7 +101,3 @@ class DeadReckoningEstimator(LeafSystem):
         discrete_state.get_mutable_value(self._pose)[:] = (*R_WT, *p_WT)
         support_value[0] = SIDE_CODE[support]
         footprints_value[:] = (*footprints[0], *footprints[1])
-
-    @staticmethod
-    def pose_size() -> int:
-        return POSE_SIZE

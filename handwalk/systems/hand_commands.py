@@ -14,7 +14,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
-from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT
+from handwalk.systems.hand_pose_vector import HAND_SLOT
 
 
 
@@ -110,7 +110,3 @@ class ProfileHandCommand(LeafSystem):
             for k in self._position_slots:
                 out[k : k + 3] = [x + dx for x, dx in zip(out[k : k + 3], d)]
         discrete_state.get_mutable_value(0)[:] = out
-
-    @staticmethod
-    def size() -> int:
-        return HAND_COMMAND_SIZE

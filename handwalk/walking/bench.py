@@ -30,14 +30,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from handwalk.kinematics import chain
+from handwalk.util.atomic import save_figure, write_text
 from handwalk.kinematics.rotations import rot_z
 from handwalk.model import robot, spec
 from handwalk.walking import fast_method as fm
@@ -145,18 +144,6 @@ def _lipm_whole_body(walk, stand, hands, com_xy, t):
     return p_WT, targets, q, info
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def _plot(path: Path, t, p_des, curves: dict) -> None:
     import matplotlib
 
@@ -175,15 +162,10 @@ def _plot(path: Path, t, p_des, curves: dict) -> None:
     axes[1].set_xlabel("time (s)")
     axes[0].set_title("Multibody ZMP of the whole-body pattern against the desired ZMP")
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
+        save_figure(path, fig)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def run_pattern_bench(out_dir) -> dict:
@@ -325,5 +307,5 @@ def run_pattern_bench(out_dir) -> dict:
         except (OSError, ValueError):
             data = {}
     data["pattern"] = section
-    _write_atomic(path, json.dumps(data, indent=2) + "\n")
+    write_text(path, json.dumps(data, indent=2) + "\n")
     return {"pattern": section}

@@ -595,7 +595,6 @@ def generate(
     N = int(math.ceil((plan.t_end - t_s) / dt - 1e-9)) + 1
     N = max(N, 4)
     t = t_s + dt * np.arange(N)
-    old = np.minimum(k0 + np.arange(N), previous.num_samples - 1)
 
     p_zmp_start = previous.p_zmp_desired[k0]
     knot_t, knot_p = gait.zmp_knots(plan, p_zmp_start)

@@ -24,7 +24,7 @@ import numpy as np
 
 from handwalk.kinematics.rotations import quaternion_to_matrix, rot_z
 from handwalk.model import robot
-from handwalk.walking.gait import SIDES, Phase
+from handwalk.walking.gait import Phase
 
 NUM_JOINTS = robot.NUM_JOINTS
 
