@@ -128,14 +128,15 @@ def test_unreachable_hand_engages_the_emergency_once_and_never_nans(mode):
     assert c[2] == 1  # one event on the right arm
     assert c[4] != 0  # still in its emergency status
     assert np.all(np.isfinite(rig.command()))
-    ff = rig.system.GetOutputPort("feedforward_torque").Eval(rig.context)
+    gains = rig.system.GetOutputPort("feedforward_gains").Eval(rig.context)
     if mode is EmergencyMode.LIMP:
         # The power cut takes the gravity feed-forward with it ...
-        np.testing.assert_array_equal(ff[robot_model.ARM["r"]], 0.0)
+        np.testing.assert_array_equal(gains[robot_model.ARM["r"]], 0.0)
     else:
         # ... while a released arm is still held up.
-        assert np.abs(ff[robot_model.ARM["r"]]).max() > 1.0
-    assert np.abs(ff[robot_model.ARM["l"]]).max() > 1.0
+        np.testing.assert_array_equal(gains[robot_model.ARM["r"]], 1.0)
+    np.testing.assert_array_equal(gains[robot_model.ARM["l"]], 1.0)
+    np.testing.assert_array_equal(gains[robot_model.LEG["l"]], 0.0)
 
 
 def test_torso_correction_saturates_at_its_bound():

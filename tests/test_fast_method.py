@@ -11,6 +11,7 @@ from handwalk.walking import bench
 from handwalk.walking import fast_method as fm
 from handwalk.walking.gait import SIDES
 from handwalk.walking.preview_control import preview_control
+from handwalk.walking.reference import REF, pack_reference
 
 
 @pytest.fixture(scope="module")
@@ -116,3 +117,20 @@ def test_reference_sampling(online):
     end = ref.sample(ref.t_end + 1.0)
     np.testing.assert_allclose(end.p_WT, ref.p_WT[-1])
     assert np.all(end.v == 0.0)
+
+
+def test_balance_sample_is_the_compensators_part_of_sample(online):
+    """balance_sample(t), the compensator's fast path, equals the torso,
+    sole, desired-ZMP and support entries of sample(t) bit for bit, on the
+    grid, between samples, before the start and after the end."""
+    ref = online[0][3]
+    rng = np.random.default_rng(7)
+    times = [ref.t0 - 0.1, ref.t0, ref.t_end, ref.t_end + 0.3, *rng.uniform(ref.t0, ref.t_end, 200)]
+    for t in times:
+        s = ref.sample(t)
+        expected = pack_reference(
+            s.p_WT, s.yaw_T, s.p_WF[0], s.yaw_F[0], s.p_WF[1], s.yaw_F[1], s.p_zmp, float(s.phase)
+        )
+        got = np.array(ref.balance_sample(t))
+        assert got.shape == (REF.size,)
+        np.testing.assert_array_equal(got, expected)

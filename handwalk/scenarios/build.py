@@ -20,11 +20,12 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from handwalk.kinematics.arm_ik import EmergencyMode
-from handwalk.model.plant import SimulatedRobot, add_simulated_robot, apply_mass_error
+from handwalk.model.plant import SimulatedRobot, add_simulated_robot, apply_mass_error, make_nominal_model
 from handwalk.scenarios.schema import Scenario
 from handwalk.systems.compensator import BalanceCompensator, CompensatorSettings
 from handwalk.systems.contact_monitor import ContactMonitor
 from handwalk.systems.estimator import DeadReckoningEstimator
+from handwalk.systems.gravity_feedforward import make_gravity_feedforward
 from handwalk.systems.hand_commands import ProfileHandCommand
 from handwalk.systems.hand_pose_vector import pack_pose
 from handwalk.scenarios.posture import InitialPosture, initial_posture, standing_reference
@@ -137,8 +138,11 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
     builder.Connect(
         compensator.GetOutputPort("desired_state"), plant.get_desired_state_input_port(robot.model)
     )
+    feedforward = builder.AddSystem(make_gravity_feedforward(make_nominal_model()))
+    builder.Connect(compensator.GetOutputPort("desired_state"), feedforward.GetInputPort("desired_state"))
+    builder.Connect(compensator.GetOutputPort("feedforward_gains"), feedforward.GetInputPort("gains"))
     builder.Connect(
-        compensator.GetOutputPort("feedforward_torque"), plant.get_actuation_input_port(robot.model)
+        feedforward.GetOutputPort("feedforward_torque"), plant.get_actuation_input_port(robot.model)
     )
 
     if scenario.push is not None:

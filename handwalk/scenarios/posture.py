@@ -9,7 +9,7 @@ import numpy as np
 
 from handwalk.kinematics.chain import arm_chain, leg_chain, robot_tree
 from handwalk.model import robot as robot_model
-from handwalk.systems.compensator import SUPPORT_DOUBLE, pack_reference
+from handwalk.walking.reference import SUPPORT_DOUBLE, pack_reference
 from handwalk.systems.hand_pose_vector import pack_hands
 
 

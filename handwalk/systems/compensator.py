@@ -25,7 +25,6 @@ import math
 import time
 
 import numpy as np
-from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
@@ -38,54 +37,14 @@ from handwalk.kinematics.arm_ik import (
 )
 from handwalk.kinematics.leg_ik import solve_leg_ik_scalar
 from handwalk.model import robot as robot_model
-from handwalk.model.plant import make_nominal_model
 from handwalk.model.spec import SIDES
 from handwalk.systems import tick_timer
+from handwalk.systems.gravity_feedforward import feedforward_gains
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT, POSE_SIZE
 from handwalk.walking.balance import ComplianceGains, compliance_step_scalar
+from handwalk.walking.reference import REF
 
 log = logging.getLogger(__name__)
-
-#: The gravity feed-forward changes with the posture, slowly next to 1 ms:
-#: refreshing it at 100 Hz keeps its cost (about 35 µs) out of most ticks.
-GRAVITY_REFRESH_TICKS = 10
-
-# ---------------------------------------------------------------------------
-# The reference sample the compensator reads each tick (a flat vector).
-# ---------------------------------------------------------------------------
-
-SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT = 0.0, 1.0, 2.0
-
-
-class REF:
-    """Slices of the reference vector: torso position p_WT (m) and yaw (rad),
-    each foot's sole position p_WF (m) and yaw (rad) on level ground, the
-    desired ZMP (x, y) in world (m) and the support phase code."""
-
-    torso_p = slice(0, 3)
-    torso_yaw = 3
-    foot_p = (slice(4, 7), slice(8, 11))  # left, right
-    foot_yaw = (7, 11)
-    zmp = slice(12, 14)
-    support = 14
-    size = 15
-
-
-def pack_reference(p_WT, yaw_T, p_WFl, yaw_l, p_WFr, yaw_r, zmp_xy, support) -> np.ndarray:
-    """The :class:`REF` vector: torso position p_WT (m) and yaw (rad), the
-    left and right sole positions p_WF (m) and yaws (rad), the desired ZMP
-    (x, y) (m), all in world, and the support code (SUPPORT_*)."""
-    v = np.zeros(REF.size)
-    v[REF.torso_p] = p_WT
-    v[REF.torso_yaw] = yaw_T
-    v[REF.foot_p[0]] = p_WFl
-    v[REF.foot_yaw[0]] = yaw_l
-    v[REF.foot_p[1]] = p_WFr
-    v[REF.foot_yaw[1]] = yaw_r
-    v[REF.zmp] = zmp_xy
-    v[REF.support] = support
-    return v
-
 
 @dataclasses.dataclass(frozen=True)
 class CompensatorSettings:
@@ -119,9 +78,9 @@ class BalanceCompensator(LeafSystem):
     Outputs
     -------
     desired_state: [q_d; v_d], 60, actuator order, for the PD servos.
-    feedforward_torque: u_ff (30, N·m or N, actuator order) for the plant's
-        actuation input: the gravity torques of the commanded arm, neck and
-        gripper posture, refreshed every ``GRAVITY_REFRESH_TICKS`` ticks.
+    feedforward_gains: g (30, actuator order) for the gravity feed-forward
+        (:mod:`handwalk.systems.gravity_feedforward`): 1 on the arms, neck and
+        grippers, 0 on the legs and on a limp arm, whose power is cut.
     torso_offset: the compliance offset Δp (x, y), world (m).
     arm_status: ArmStatus code of the left and right arm.
     """
@@ -148,19 +107,7 @@ class BalanceCompensator(LeafSystem):
         self._torso = self.DeclareVectorInputPort("torso_pose", POSE_SIZE)
         self._zmp = self.DeclareVectorInputPort("measured_zmp", 2)
 
-        # Gravity feed-forward for the arms, neck and grippers, from the
-        # controllers' own nominal model. Its context is a workspace that
-        # every refresh overwrites entirely, not state. The legs get none:
-        # their static torques depend on how the ground shares the load.
-        self._nominal = make_nominal_model()
-        self._nominal_context = self._nominal.plant.CreateDefaultContext()
-        self._nominal_q = self._nominal.index.positions(RigidTransform(), q0)
-        self._ff_cols = np.concatenate(
-            [robot_model.ARM["l"], robot_model.ARM["r"], robot_model.NECK,
-             robot_model.GRIPPER["l"], robot_model.GRIPPER["r"]]
-        )
-        self._ff_v = self._nominal.index.v_joint[self._ff_cols]
-        self._ff = self.DeclareDiscreteState(n)
+        self._ff_gains = self.DeclareDiscreteState(BasicVector(feedforward_gains()))
 
         self._cmd = self.DeclareDiscreteState(BasicVector(np.concatenate([q0, np.zeros(n)])))
         self._hand_target = self.DeclareDiscreteState(HAND_COMMAND_SIZE)
@@ -175,20 +122,7 @@ class BalanceCompensator(LeafSystem):
         self.DeclareStateOutputPort("torso_offset", self._offset)
         self.DeclareStateOutputPort("counters", self._counters)
         self.DeclareStateOutputPort("tick_histogram", self._timing)
-        self.DeclareStateOutputPort("feedforward_torque", self._ff)
-
-    def _gravity_torques(self, q: list) -> np.ndarray:
-        """Actuator torques that hold the commanded arm, neck and gripper
-        posture against gravity (N·m, N), in ``_ff_cols`` order.
-
-        The torso is taken upright: its tilt stays under about a degree, so
-        the torques are off by under 2 %, and the orientation estimate is
-        not needed. The static torque of a joint that carries only a free
-        subtree (an arm, the head) does not depend on the ground contact."""
-        self._nominal_q[self._nominal.index.q_joint] = q
-        self._nominal.plant.SetPositions(self._nominal_context, self._nominal_q)
-        tau_g = self._nominal.plant.CalcGravityGeneralizedForces(self._nominal_context)
-        return -tau_g[self._ff_v]
+        self.DeclareStateOutputPort("feedforward_gains", self._ff_gains)
 
     # -- the tick -----------------------------------------------------------
     def _tick(self, context, discrete_state):
@@ -284,6 +218,7 @@ class BalanceCompensator(LeafSystem):
                 v_meas[cols] if self._reads_encoders else _ARM_ZEROS,
                 _ARM_STATUS[int(counters[STATUS_L + k])],
             ))
+        previous_status = counters[STATUS_L:STATUS_R + 1].tolist()
         arm_status = [0.0, 0.0]
         for k, (side, arm) in enumerate(zip(SIDES, arm_commands_tick(requests, dt, s.arm_ik))):
             if arm.engaged:
@@ -297,16 +232,14 @@ class BalanceCompensator(LeafSystem):
             q[cols] = arm.q
             v[cols] = arm.v if primed else _ARM_ZEROS
 
-        # 5. Desired joint state for the servos, and their gravity load.
+        # 5. Desired joint state for the servos.
         cmd[:n] = q
         cmd[n:] = v
-        if int(round(context.get_time() / dt)) % GRAVITY_REFRESH_TICKS == 0:
-            ff = discrete_state.get_mutable_value(self._ff)
-            ff[self._ff_cols] = self._gravity_torques(q)
         for k, side in enumerate(SIDES):
             # A limp arm has lost its power: no gravity torque either.
-            if arm_status[k] == _LIMP_CODE:
-                discrete_state.get_mutable_value(self._ff)[self._arm[side]] = 0.0
+            if (arm_status[k] == _LIMP_CODE) != (previous_status[k] == _LIMP_CODE):
+                gains = discrete_state.get_mutable_value(self._ff_gains)
+                gains[self._arm[side]] = 0.0 if arm_status[k] == _LIMP_CODE else 1.0
         primed_value[0] = 1.0
         timing = discrete_state.get_mutable_value(self._timing)
         timing[tick_timer.bin_of((time.perf_counter() - start) * 1e6)] += 1

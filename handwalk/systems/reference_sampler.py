@@ -3,7 +3,7 @@
 The pattern generator holds a whole trajectory (an abstract
 :class:`~handwalk.walking.reference.WalkingReference`); the compensator needs
 only the reference *now*, as the flat vector of
-:class:`handwalk.systems.compensator.REF`. This system is that adapter.
+:class:`handwalk.walking.reference.REF`. This system is that adapter.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
-from handwalk.systems.compensator import REF
+from handwalk.walking.reference import REF
 
 
 class ReferenceSampler(LeafSystem):
@@ -26,12 +26,4 @@ class ReferenceSampler(LeafSystem):
         self.DeclareVectorOutputPort("sample", REF.size, self._calc)
 
     def _calc(self, context, output):
-        s = self._in.Eval(context).sample(context.get_time())
-        v = output.get_mutable_value()
-        v[REF.torso_p] = s.p_WT
-        v[REF.torso_yaw] = s.yaw_T
-        for k in range(2):
-            v[REF.foot_p[k]] = s.p_WF[k]
-            v[REF.foot_yaw[k]] = s.yaw_F[k]
-        v[REF.zmp] = s.p_zmp
-        v[REF.support] = float(s.phase)
+        output.SetFromVector(self._in.Eval(context).balance_sample(context.get_time()))

@@ -116,6 +116,53 @@ def _layout() -> dict[str, slice]:
 _LAYOUT = _layout()
 
 
+# ---------------------------------------------------------------------------
+# The balance sample: what the 1 kHz compensator tracks, as a flat vector.
+# ---------------------------------------------------------------------------
+
+#: Support codes of the balance sample: the values of :class:`Phase`.
+SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT = float(Phase.DOUBLE), float(Phase.LEFT), float(Phase.RIGHT)
+
+
+class REF:
+    """Slices of the balance sample vector: torso position p_WT (m) and yaw
+    (rad), each sole's position p_WF (m) and yaw (rad) on level ground, the
+    desired ZMP (x, y) (m), all in world, and the support code (SUPPORT_*)."""
+
+    torso_p = slice(0, 3)
+    torso_yaw = 3
+    foot_p = (slice(4, 7), slice(8, 11))  # left, right
+    foot_yaw = (7, 11)
+    zmp = slice(12, 14)
+    support = 14
+    size = 15
+
+
+def pack_reference(p_WT, yaw_T, p_WFl, yaw_l, p_WFr, yaw_r, zmp_xy, support) -> np.ndarray:
+    """The :class:`REF` vector: torso position p_WT (m) and yaw (rad), the
+    left and right sole positions p_WF (m) and yaws (rad), the desired ZMP
+    (x, y) (m), all in world, and the support code (SUPPORT_*)."""
+    v = np.zeros(REF.size)
+    v[REF.torso_p] = p_WT
+    v[REF.torso_yaw] = yaw_T
+    v[REF.foot_p[0]] = p_WFl
+    v[REF.foot_yaw[0]] = yaw_l
+    v[REF.foot_p[1]] = p_WFr
+    v[REF.foot_yaw[1]] = yaw_r
+    v[REF.zmp] = zmp_xy
+    v[REF.support] = support
+    return v
+
+
+def _balance_columns() -> list[int]:
+    """Columns of the packed row that make a :class:`REF` vector, in order
+    (the support code, which is not interpolated, excepted)."""
+    L = _LAYOUT
+    p_WT, p_WF, yaw_F, zmp = (range(L[k].start, L[k].stop) for k in ("p_WT", "p_WF", "yaw_F", "p_zmp"))
+    p_WF, yaw_F = list(p_WF), list(yaw_F)
+    return [*p_WT, L["yaw_T"], *p_WF[0:3], yaw_F[0], *p_WF[3:6], yaw_F[1], *zmp]
+
+
 def _frozen(a, shape=None) -> np.ndarray:
     a = np.array(a, dtype=float)
     if shape is not None and a.shape != shape:
@@ -213,6 +260,9 @@ class WalkingReference:
         packed[:, L["p_zmp"]] = self.p_zmp_desired
         packed.setflags(write=False)
         object.__setattr__(self, "_packed", packed)
+        # The balance sample's columns as Python floats: interpolating 14
+        # floats costs less than one numpy call on the whole row.
+        object.__setattr__(self, "_balance_rows", packed[:, _balance_columns()].tolist())
         object.__setattr__(self, "_phase_list", pt.tolist())
         object.__setattr__(self, "_phase_values_list", [Phase(int(v)) for v in pv])
         object.__setattr__(self, "_phase_steps_list", ps.tolist())
@@ -247,6 +297,26 @@ class WalkingReference:
         """The sample at or just before ``t``, clamped to the grid."""
         k = int(math.floor((t - self.t0) / self.dt + 1e-9))
         return min(max(k, 0), self.num_samples - 1)
+
+    def balance_sample(self, t: float) -> list[float]:
+        """The :class:`REF` vector at time ``t`` (s) as plain floats: exactly
+        the entries of :meth:`sample` (same blend, same clamping) that the
+        balance compensator tracks, for its 1 kHz tick."""
+        rows = self._balance_rows
+        x = (t - self.t0) / self.dt
+        last = len(rows) - 1
+        if x <= 0.0:
+            row = rows[0][:]
+        elif x >= last:
+            row = rows[last][:]
+        else:
+            k = int(x)
+            w = x - k
+            u = 1.0 - w
+            row = [a * u + b * w for a, b in zip(rows[k], rows[k + 1])]
+        i = bisect.bisect_right(self._phase_list, t + 1e-9) - 1
+        row.append(float(self._phase_values_list[max(i, 0)]))
+        return row
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at time ``t`` (s), linearly interpolated between the
