@@ -13,7 +13,15 @@ import numpy as np
 from handwalk.kinematics.chain import arm_chain
 from handwalk.model import robot as robot_model
 from handwalk.systems import tick_timer
+from handwalk.systems.contact_monitor import (
+    FOOT_COLUMN,
+    FOOT_SUPPORT_N,
+    LOAD_THRESHOLD_N,
+    NONFOOT_COLUMN,
+    SOLE_CORNERS_F,
+)
 from handwalk.systems.hand_pose_vector import HAND_SLOT
+from handwalk.walking.support_polygon import convex_hull, signed_distance_inside
 
 #: A fall: torso below this height (m) ...
 FALL_TORSO_HEIGHT_M = 0.45
@@ -67,3 +75,57 @@ def hand_command_positions(hand_log: np.ndarray) -> dict[str, np.ndarray]:
     """Commanded p_WH ``(N, 3)`` per hand from the logged 24-vectors ``(N, 24)``."""
     return {s: hand_log[:, HAND_SLOT[s].start + 9 : HAND_SLOT[s].start + 12] for s in "lr"}
 
+
+def nonfoot_contact(contact: np.ndarray) -> np.ndarray:
+    """1.0 where a robot body other than the feet touches the ground, else
+    0.0, from the contact monitor's log ``(N, MONITOR_SIZE)``."""
+    return contact[:, NONFOOT_COLUMN]
+
+
+def cop_and_support_margin(
+    contact: np.ndarray, R_WF: np.ndarray, p_WF: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ground-truth centre of pressure and its margin inside the support polygon.
+
+    ``contact``: the contact monitor's log ``(N, MONITOR_SIZE)``. ``R_WF``
+    ``(N, 2, 3, 3)`` and ``p_WF`` ``(N, 2, 3)``: the true poses of the left and
+    right foot links at the same sample times.
+
+    Returns p_WCoP.xy ``(N, 2)`` (m, world), NaN where the feet carry no load,
+    and the CoP's signed distance inside the support polygon ``(N,)`` (m;
+    positive inside, 0 on its edge), NaN where there is no CoP or no foot
+    carries FOOT_SUPPORT_N. The support polygon is the convex hull of the
+    sole rectangles of the feet that carry that load.
+    """
+    feet = [contact[:, FOOT_COLUMN[s] : FOOT_COLUMN[s] + 3] for s in "lr"]
+    fz = feet[0][:, 0] + feet[1][:, 0]
+    moment = feet[0][:, 1:] + feet[1][:, 1:]
+    # Every counted contact point carries more than LOAD_THRESHOLD_N, so a
+    # total above it means at least one point, as the monitor counted them.
+    has_cop = fz > LOAD_THRESHOLD_N
+    cop = np.full((len(contact), 2), np.nan)
+    cop[has_cop] = moment[has_cop] / fz[has_cop, None]
+    loaded = np.column_stack([f[:, 0] > FOOT_SUPPORT_N for f in feet])  # (N, 2)
+    corners_W = sole_corners_W(R_WF, p_WF)  # (N, 2, 4, 2)
+    margin = np.full(len(contact), np.nan)
+    for n in np.nonzero(has_cop & loaded.any(axis=1))[0]:
+        hull = convex_hull(corners_W[n][loaded[n]].reshape(-1, 2))
+        margin[n] = signed_distance_inside(cop[n], hull)
+    return cop, margin
+
+
+def sole_corners_W(R_WF: np.ndarray, p_WF: np.ndarray) -> np.ndarray:
+    """The xy of the sole rectangle's corners in world ``(..., 4, 2)`` (m),
+    for foot link poses ``R_WF`` ``(..., 3, 3)`` and ``p_WF`` ``(..., 3)``."""
+    p_WC = np.einsum("...ij,kj->...ki", R_WF, SOLE_CORNERS_F) + p_WF[..., None, :]
+    return p_WC[..., :2]
+
+
+def matching_samples(t: np.ndarray, t_query: np.ndarray, tol_s: float = 1e-6) -> np.ndarray:
+    """Indices into the increasing times ``t`` (s), spaced more than
+    2 ``tol_s`` apart, of the samples at ``t_query`` (s). Raises if one of
+    ``t_query`` has no sample within ``tol_s``."""
+    i = np.searchsorted(t, np.asarray(t_query) - tol_s)
+    if np.any(i >= len(t)) or np.any(np.abs(t[np.minimum(i, len(t) - 1)] - t_query) > tol_s):
+        raise ValueError("no sample at some of the query times")
+    return i

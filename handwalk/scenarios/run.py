@@ -69,6 +69,9 @@ def collect_series(built: BuiltScenario, context) -> dict:
     _, torso_est = _log(built, context, "torso_estimate")
     _, enc = _log(built, context, "encoders")
     t_c, contact = _log(built, context, "contact")
+    # The contact log is sampled at 100 Hz on the 1 kHz state log's grid.
+    R_WF, p_WF = _foot_poses(built, context, q[M.matching_samples(t, t_c)])
+    cop, margin = M.cop_and_support_margin(contact, R_WF, p_WF)
     _, support = _log(built, context, "support")
     _, offset = _log(built, context, "torso_offset")
     n = min(len(t), len(hand_cmd), len(torso_est), len(enc))
@@ -86,8 +89,30 @@ def collect_series(built: BuiltScenario, context) -> dict:
         "support": support[:n, 0],
         "torso_offset": offset[:n],
         "t_contact": t_c,
-        "contact": contact,
+        "contact": contact,  # the contact monitor's raw log
+        "cop": cop,
+        "support_margin": margin,
+        "nonfoot_contact": M.nonfoot_contact(contact),
     }
+
+
+def _foot_poses(built: BuiltScenario, context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """True poses of the left and right foot links, R_WF ``(N, 2, 3, 3)`` and
+    p_WF ``(N, 2, 3)`` (m, world), for the simulated plant's positions ``q``
+    ``(N, nq)``: Drake's forward kinematics on a scratch copy of its context."""
+    plant = built.robot.plant
+    scratch = plant.CreateDefaultContext()
+    scratch.SetTimeStateAndParametersFrom(plant.GetMyContextFromRoot(context))
+    feet = [plant.GetBodyByName(f"{s}_foot", built.robot.model) for s in "lr"]
+    R_WF = np.empty((len(q), 2, 3, 3))
+    p_WF = np.empty((len(q), 2, 3))
+    for n, q_n in enumerate(q):
+        plant.SetPositions(scratch, q_n)
+        for k, foot in enumerate(feet):
+            X_WF = plant.EvalBodyPoseInWorld(scratch, foot)
+            R_WF[n, k] = X_WF.rotation().matrix()
+            p_WF[n, k] = X_WF.translation()
+    return R_WF, p_WF
 
 
 def _fall_time(series: dict, fall_index) -> float:
@@ -96,7 +121,7 @@ def _fall_time(series: dict, fall_index) -> float:
     times = []
     if fall_index is not None:
         times.append(float(series["t"][fall_index]))
-    touched = np.nonzero(series["contact"][:, 4] > 0.5)[0]
+    touched = np.nonzero(series["nonfoot_contact"] > 0.5)[0]
     if touched.size:
         times.append(float(series["t_contact"][touched[0]]))
     return min(times)
@@ -111,9 +136,9 @@ def compute_metrics(scenario: Scenario, built: BuiltScenario, context, series: d
         cmd = series["hand_cmd"][s][after]
         hand_error[name] = M.error_stats_mm(cmd, series["hand_true"][s][after])
         hand_error_enc[name] = M.error_stats_mm(cmd, series["hand_encoder"][s][after])
-    fell, fall_index = M.fall_detected(series["R_WT"], series["p_WT"], series["contact"][:, 4])
+    fell, fall_index = M.fall_detected(series["R_WT"], series["p_WT"], series["nonfoot_contact"])
     fall_time = _fall_time(series, fall_index) if fell else None
-    margins = series["contact"][:, 2]
+    margins = series["support_margin"]
     margins = margins[np.isfinite(margins) & (series["t_contact"] >= scenario.settle_s)]
     comp = built.systems["compensator"]
     comp_ctx = comp.GetMyContextFromRoot(context)

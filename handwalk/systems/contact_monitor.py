@@ -1,10 +1,12 @@
 """Ground-truth contact monitor, for the metrics only (never for control).
 
-From the simulated plant's contact results and body poses it computes the
-true centre of pressure of the ground reaction; the support polygon, the
-convex hull of the sole rectangles of the feet that carry load; the CoP's
-margin inside that polygon; and whether any body other than a sole touches
-the ground (which is a fall).
+It only samples the simulated plant's contact results, in plain Python floats:
+per foot, the ground's normal force and its first moments about the world
+origin, and whether a body other than a foot touches the ground (a fall). The
+centre of pressure, the support polygon and the CoP's margin inside it are
+computed after the simulation from this log and the logged plant state
+(:func:`handwalk.scenarios.metrics.cop_and_support_margin`), where their numpy
+cost does not slow the simulation down.
 """
 
 from __future__ import annotations
@@ -13,13 +15,12 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from handwalk.model import spec
-from handwalk.walking.support_polygon import convex_hull, signed_distance_inside
 
-MONITOR_SIZE = 5  # cop_x, cop_y, margin, total normal force, non-foot contact
+#: A contact point of a foot counts only if it carries more than this (N).
 LOAD_THRESHOLD_N = 1.0
 #: A foot whose contacts carry less than this (N) is not part of the support.
 FOOT_SUPPORT_N = 10.0
-#: Corners of the sole rectangle in the foot link frame (m).
+#: Corners of the sole rectangle in the foot link frame (m), p_FCₖ.
 SOLE_CORNERS_F = np.array(
     [
         [spec.FOOT_FORWARD + sx * spec.FOOT_LENGTH / 2, sy * spec.FOOT_WIDTH / 2, -spec.FT_TO_SOLE]
@@ -28,65 +29,79 @@ SOLE_CORNERS_F = np.array(
     ]
 )
 
+#: Layout of the ``contact_summary`` vector: for each foot the first of its
+#: three columns (fz, Σ fz·x, Σ fz·y), then the non-foot contact flag.
+FOOT_COLUMN = {"l": 0, "r": 3}
+NONFOOT_COLUMN = 6
+MONITOR_SIZE = 7
+
 
 class ContactMonitor(LeafSystem):
-    """Inputs ``contact_results`` and ``body_poses`` (abstract, from the
-    simulated plant). Output ``contact_summary``: [CoP x, CoP y (m, world),
-    CoP margin inside the support polygon (m; 0 on its edge), total normal
-    force (N), 1.0 if a non-sole body of the robot touches the ground else
-    0.0]."""
+    """Input ``contact_results`` (abstract, from the simulated plant).
+
+    Output ``contact_summary`` (7): for each foot s ∈ (l, r), in columns
+    ``FOOT_COLUMN[s] + (0, 1, 2)``, over its contact points Cᵢ with the ground
+    whose normal force f_Cᵢ_W.z > LOAD_THRESHOLD_N:
+
+    - fz_s = Σ f_Cᵢ_W.z (N), world z component of the ground force on foot s;
+    - Σ f_Cᵢ_W.z · p_WCᵢ.x and Σ f_Cᵢ_W.z · p_WCᵢ.y (N·m), with p_WCᵢ the
+      contact point in world, so that the CoP of both feet is
+      p_WCoP.xy = (Σx_l + Σx_r, Σy_l + Σy_r) / (fz_l + fz_r);
+
+    then, in column ``NONFOOT_COLUMN``, 1.0 if a robot body other than the
+    feet touches the ground, else 0.0.
+
+    Input ``body_poses`` is not read; it remains only so that the existing
+    Diagram wiring still connects (an input that is never evaluated costs
+    nothing).
+    """
 
     def __init__(self, plant, robot_model):
         super().__init__()
         self.set_name("contact_monitor")
-        self._ground_bodies = {int(plant.world_body().index())}
-        self._foot_bodies = [int(plant.GetBodyByName(f"{s}_foot", robot_model).index()) for s in "lr"]
-        self._robot_bodies = {int(b) for b in plant.GetBodyIndices(robot_model)}
-        self._in = self.DeclareAbstractInputPort(
+        self._ground = int(plant.world_body().index())
+        robot_bodies = {int(b) for b in plant.GetBodyIndices(robot_model)}
+        # Output column of each robot body's sums: a foot's first column, or
+        # -1 for a body that is not a foot.
+        self._column = {b: -1 for b in robot_bodies}
+        for s, column in FOOT_COLUMN.items():
+            self._column[int(plant.GetBodyByName(f"{s}_foot", robot_model).index())] = column
+        self._results = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate()
-        ).get_index()
-        self._poses = self.DeclareAbstractInputPort(
-            "body_poses", plant.get_body_poses_output_port().Allocate()
-        ).get_index()
-        self.DeclareVectorOutputPort("contact_summary", MONITOR_SIZE, self._calc)
+        )
+        self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
+        self.DeclareVectorOutputPort(
+            "contact_summary",
+            MONITOR_SIZE,
+            self._calc,
+            prerequisites_of_calc={self._results.ticket()},
+        )
 
     def _calc(self, context, output):
-        results = self.get_input_port(self._in).Eval(context)
-        points, forces = [], []
-        foot_load = {b: 0.0 for b in self._foot_bodies}
-        nonfoot = 0.0
+        # Plain floats throughout: numpy on a handful of points costs more in
+        # call overhead than the arithmetic itself.
+        results = self._results.Eval(context)
+        ground, column = self._ground, self._column
+        sums = [0.0] * MONITOR_SIZE
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
             a, b = int(info.bodyA_index()), int(info.bodyB_index())
-            if a in self._ground_bodies:
-                robot_body, sign = b, 1.0  # force on B (the robot) is +f
-            elif b in self._ground_bodies:
-                robot_body, sign = a, -1.0
+            if a == ground:
+                body, sign = b, 1.0  # the force on body B (the robot) is +f
+            elif b == ground:
+                body, sign = a, -1.0
             else:
                 continue
-            if robot_body not in self._robot_bodies:
+            k = column.get(body)
+            if k is None:
+                continue  # not a robot body
+            if k < 0:
+                sums[NONFOOT_COLUMN] = 1.0
                 continue
-            f = sign * info.contact_force()
-            if robot_body not in foot_load:
-                nonfoot = 1.0
-                continue
-            if f[2] > LOAD_THRESHOLD_N:
-                points.append(info.contact_point())
-                forces.append(f[2])
-                foot_load[robot_body] += f[2]
-        out = np.array([np.nan, np.nan, np.nan, 0.0, nonfoot])
-        if forces:
-            P = np.array(points)
-            fz = np.array(forces)
-            cop = (P[:, :2] * fz[:, None]).sum(axis=0) / fz.sum()
-            poses = self.get_input_port(self._poses).Eval(context)
-            corners = [
-                poses[body].multiply(SOLE_CORNERS_F.T).T[:, :2]
-                for body, load in foot_load.items()
-                if load > FOOT_SUPPORT_N
-            ]
-            out[:2] = cop
-            if corners:
-                out[2] = signed_distance_inside(cop, convex_hull(np.vstack(corners)))
-            out[3] = fz.sum()
-        output.SetFromVector(out)
+            fz = sign * info.contact_force().item(2)
+            if fz > LOAD_THRESHOLD_N:
+                p = info.contact_point()
+                sums[k] += fz
+                sums[k + 1] += fz * p.item(0)
+                sums[k + 2] += fz * p.item(1)
+        output.SetFromVector(sums)
