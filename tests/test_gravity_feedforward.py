@@ -5,12 +5,18 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
 
 from handwalk.model import robot as robot_model
 from handwalk.model import spec
 from handwalk.model.robot import add_robot_model
 from handwalk.model.plant import make_nominal_model
-from handwalk.systems.gravity_feedforward import FEEDFORWARD_COLUMNS, feedforward_gains, make_gravity_feedforward
+from handwalk.systems.gravity_feedforward import (
+    FEEDFORWARD_COLUMNS,
+    REFRESH_PERIOD_S,
+    feedforward_gains,
+    make_gravity_feedforward,
+)
 
 
 def _feedforward(q, gains):
@@ -18,6 +24,7 @@ def _feedforward(q, gains):
     context = diagram.CreateDefaultContext()
     diagram.GetInputPort("desired_state").FixValue(context, np.concatenate([q, np.zeros(robot_model.NUM_JOINTS)]))
     diagram.GetInputPort("gains").FixValue(context, gains)
+    Simulator(diagram, context).AdvanceTo(1e-3)  # the first sample is at t = 0
     return diagram.GetOutputPort("feedforward_torque").Eval(context).copy()
 
 
@@ -61,3 +68,23 @@ def test_feedforward_alone_holds_the_arms_still():
     v_joint = np.array([j.velocity_start() for j in joints])
     for side in "lr":
         np.testing.assert_allclose(vdot[v_joint[robot_model.ARM[side]]], 0.0, atol=1e-9)
+
+
+def test_feedforward_is_refreshed_every_ten_milliseconds():
+    """A new posture reaches the torque at the next 10 ms sample, not before."""
+    diagram = make_gravity_feedforward(make_nominal_model())
+    context = diagram.CreateDefaultContext()
+    q = robot_model.nominal_joint_angles()
+    port = diagram.GetInputPort("desired_state")
+    port.FixValue(context, np.concatenate([q, np.zeros(robot_model.NUM_JOINTS)]))
+    diagram.GetInputPort("gains").FixValue(context, feedforward_gains())
+    simulator = Simulator(diagram, context)
+    simulator.AdvanceTo(1e-3)
+    first = diagram.GetOutputPort("feedforward_torque").Eval(context).copy()
+    bent = q.copy()
+    bent[robot_model.ARM["r"][1]] += 0.5  # a shoulder joint moves by 0.5 rad
+    port.FixValue(context, np.concatenate([bent, np.zeros(robot_model.NUM_JOINTS)]))
+    simulator.AdvanceTo(REFRESH_PERIOD_S - 1e-3)
+    np.testing.assert_array_equal(diagram.GetOutputPort("feedforward_torque").Eval(context), first)
+    simulator.AdvanceTo(REFRESH_PERIOD_S + 1e-3)
+    assert np.abs(diagram.GetOutputPort("feedforward_torque").Eval(context) - first).max() > 0.1

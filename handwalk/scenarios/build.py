@@ -158,7 +158,6 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
     # depends on a controller's state: it would be computed twice a tick.)
     monitor = builder.AddSystem(ContactMonitor(plant, robot.model))
     builder.Connect(plant.get_contact_results_output_port(), monitor.GetInputPort("contact_results"))
-    builder.Connect(plant.get_body_poses_output_port(), monitor.GetInputPort("body_poses"))
     logs = {
         "state": LogVectorOutput(plant.get_state_output_port(), builder, LOG_PERIOD_S),
         "hand_command": LogVectorOutput(hand_source.get_output_port(), builder, LOG_PERIOD_S),

@@ -50,10 +50,6 @@ class ContactMonitor(LeafSystem):
 
     then, in column ``NONFOOT_COLUMN``, 1.0 if a robot body other than the
     feet touches the ground, else 0.0.
-
-    Input ``body_poses`` is not read; it remains only so that the existing
-    Diagram wiring still connects (an input that is never evaluated costs
-    nothing).
     """
 
     def __init__(self, plant, robot_model):
@@ -69,7 +65,6 @@ class ContactMonitor(LeafSystem):
         self._results = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate()
         )
-        self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
         self.DeclareVectorOutputPort(
             "contact_summary",
             MONITOR_SIZE,

@@ -18,6 +18,12 @@ static torque of a joint that carries only a free subtree (an arm, the head)
 does not depend on the ground contact, which is why a floating-base model
 standing on nothing gives the right answer for them.
 
+The posture changes slowly next to the 1 ms tick, and the gravity torque
+costs about 50 µs to compute, so both inputs are sampled and held every
+``REFRESH_PERIOD_S`` (10 ms): the torque is recomputed at 100 Hz, and a
+limp arm loses its feed-forward within 10 ms of the power cut. Until the
+first sample (the first 1 ms) the feed-forward is zero.
+
 The torque itself comes from Drake's C++ blocks (MatrixGain, Adder,
 InverseDynamics in gravity mode); only the gate g ⊙ u, for which pydrake
 offers no block, is a (two-line) Python system.
@@ -28,10 +34,19 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, SharedPointerSystem
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    MatrixGain,
+    SharedPointerSystem,
+    ZeroOrderHold,
+)
 
 from handwalk.model import robot as robot_model
 from handwalk.model.plant import NominalModel
+
+#: Sampling period of the posture and the gains (s).
+REFRESH_PERIOD_S = 0.01
 
 #: Actuators that get the feed-forward unless their arm is limp.
 FEEDFORWARD_COLUMNS = np.concatenate(
@@ -57,7 +72,8 @@ class Gate(LeafSystem):
         super().__init__()
         self._u = self.DeclareVectorInputPort("u", n)
         self._g = self.DeclareVectorInputPort("g", n)
-        self.DeclareVectorOutputPort("y", n, self._calc)
+        # Recomputed only when an input changes, not every tick.
+        self.DeclareVectorOutputPort("y", n, self._calc, prerequisites_of_calc={self._u.ticket(), self._g.ticket()})
 
     def _calc(self, context, output):
         output.SetFromVector(self._u.Eval(context) * self._g.Eval(context))
@@ -83,6 +99,8 @@ def make_gravity_feedforward(nominal: NominalModel) -> Diagram:
     builder = DiagramBuilder()
     # InverseDynamics keeps a reference to the plant: the diagram owns it.
     SharedPointerSystem.AddToBuilder(builder, nominal)
+    hold_state = builder.AddNamedSystem("hold_desired_state", ZeroOrderHold(REFRESH_PERIOD_S, 2 * n))
+    hold_gains = builder.AddNamedSystem("hold_gains", ZeroOrderHold(REFRESH_PERIOD_S, n))
     to_state = builder.AddNamedSystem("to_nominal_state", MatrixGain(D))
     upright = builder.AddNamedSystem("upright_torso", ConstantVectorSource(x0))
     state = builder.AddNamedSystem("nominal_state", Adder(2, nq + nv))
@@ -91,13 +109,15 @@ def make_gravity_feedforward(nominal: NominalModel) -> Diagram:
     )
     select = builder.AddNamedSystem("actuated_joints", MatrixGain(S))
     gate = builder.AddNamedSystem("gate", Gate(n))
+    builder.Connect(hold_state.get_output_port(), to_state.get_input_port())
+    builder.Connect(hold_gains.get_output_port(), gate.get_input_port(1))
     builder.Connect(to_state.get_output_port(), state.get_input_port(0))
     builder.Connect(upright.get_output_port(), state.get_input_port(1))
     builder.Connect(state.get_output_port(), gravity.get_input_port_estimated_state())
     builder.Connect(gravity.get_output_port_generalized_force(), select.get_input_port())
     builder.Connect(select.get_output_port(), gate.get_input_port(0))
-    builder.ExportInput(to_state.get_input_port(), "desired_state")
-    builder.ExportInput(gate.get_input_port(1), "gains")
+    builder.ExportInput(hold_state.get_input_port(), "desired_state")
+    builder.ExportInput(hold_gains.get_input_port(), "gains")
     builder.ExportOutput(gate.get_output_port(), "feedforward_torque")
     diagram = builder.Build()
     diagram.set_name("gravity_feedforward")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -23,7 +24,7 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
-from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, unpack_hand
+from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT, unpack_hand
 from handwalk.walking import fast_method as fm
 from handwalk.walking.gait import SIDES, StepPlan
 from handwalk.walking.reference import WalkingReference
@@ -88,9 +89,13 @@ def _hands_from_vector(v: np.ndarray) -> fm.ConstantHands:
 HAND_VELOCITY_FILTER_S = 0.05
 
 
+#: Entries of the 24-vector hand command holding p_WH of both hands (l, r).
+_HAND_POSITIONS = np.concatenate([np.arange(HAND_SLOT[s].start + 9, HAND_SLOT[s].start + 12) for s in SIDES])
+
+
 def _hand_positions(v: np.ndarray) -> np.ndarray:
     """p_WH of both hands (6,: l then r) from the 24-vector (m)."""
-    return np.concatenate([unpack_hand(v, s)[1] for s in SIDES])
+    return np.asarray(v, dtype=float)[_HAND_POSITIONS]
 
 
 
@@ -135,6 +140,7 @@ class WalkingPatternGenerator(LeafSystem):
         # for the prediction of the hands over the next step (Sec. 6).
         self._hand_memory = self.DeclareDiscreteState(np.concatenate([_hand_positions(v), np.zeros(6)]))
         self._check_period = float(check_period)
+        self._filter_alpha = self._check_period / (HAND_VELOCITY_FILTER_S + self._check_period)
         self._plan_port = self.DeclareAbstractInputPort("step_plan", Value[object](None))
         self._hands_port = self.DeclareVectorInputPort("desired_hand_poses", HAND_COMMAND_SIZE)
         self.DeclareAbstractOutputPort(
@@ -164,14 +170,18 @@ class WalkingPatternGenerator(LeafSystem):
         return self.GetOutputPort("generation_log")
 
     def _update(self, context, state):
+        # Every tick: filter the hand velocity, on plain floats (numpy on
+        # 6-vectors costs more than the arithmetic); then act only on a new plan.
         hands_now = self._hands_port.Eval(context)
-        memory = context.get_discrete_state(self._hand_memory).get_value()
-        p_now = _hand_positions(hands_now)
-        v_est = memory[6:]
-        if np.isfinite(p_now).all():
-            alpha = self._check_period / (HAND_VELOCITY_FILTER_S + self._check_period)
-            v_est = v_est + alpha * ((p_now - memory[:6]) / self._check_period - v_est)
-            state.get_mutable_discrete_state(self._hand_memory).set_value(np.concatenate([p_now, v_est]))
+        memory_value = state.get_mutable_discrete_state(self._hand_memory).get_mutable_value()
+        memory = memory_value.tolist()
+        p_now = hands_now[_HAND_POSITIONS].tolist()
+        if all(map(math.isfinite, p_now)):
+            alpha, h = self._filter_alpha, self._check_period
+            v_est = [v + alpha * ((p - p_last) / h - v) for p, p_last, v in zip(p_now, memory[:6], memory[6:])]
+            memory_value[:] = p_now + v_est
+        else:
+            v_est = memory[6:]
         plan = self._plan_port.Eval(context) if self._plan_port.HasValue(context) else None
         last = context.get_abstract_state(self._plan_index).get_value()
         if plan is None or plan is last or plan == last:
@@ -184,7 +194,7 @@ class WalkingPatternGenerator(LeafSystem):
         try:
             now = _hands_from_vector(hands_now)
             hands = fm.ExtrapolatedHands(
-                now.R_WH, now.p_WH, v_est.reshape(2, 3), context.get_time(), plan.params.period
+                now.R_WH, now.p_WH, np.reshape(v_est, (2, 3)), context.get_time(), plan.params.period
             )
             reference, report = fm.generate(plan, hands, previous, context.get_time(), self._params)
         except (fm.GenerationError, ValueError) as err:
