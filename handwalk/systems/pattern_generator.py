@@ -99,6 +99,24 @@ def _hand_positions(v: np.ndarray) -> np.ndarray:
 
 
 
+@dataclasses.dataclass(frozen=True)
+class GeneratorMemory:
+    """The generator's abstract state, in one value so that Drake clones one
+    object, not three, on every tick's update: the current reference, the
+    last plan acted on (None before the first) and the generation log.
+    Immutable, so it copies as itself."""
+
+    reference: WalkingReference
+    plan: StepPlan | None
+    log: GenerationLog
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
+
 class WalkingPatternGenerator(LeafSystem):
     """Event-triggered fast ZMP pattern generation (paper Sec. 3).
 
@@ -109,7 +127,8 @@ class WalkingPatternGenerator(LeafSystem):
     Output ``reference`` (abstract): the current :class:`WalkingReference`.
     Output ``generation_log`` (abstract): the :class:`GenerationLog`.
 
-    State (abstract): the reference, the last plan acted on, the log.
+    State: a :class:`GeneratorMemory` (abstract) and the hand-velocity
+    filter (discrete).
     Before the first plan the reference stands on ``left``/``right`` with the
     hands at ``initial_hand_poses``.
     """
@@ -133,9 +152,7 @@ class WalkingPatternGenerator(LeafSystem):
         kwargs = {} if gait_params is None else {"gait_params": gait_params}
         standing = fm.standing_reference(left, right, _hands_from_vector(v), 0.0, params=params, **kwargs)
         self._params = params
-        self._reference_index = self.DeclareAbstractState(Value[object](standing))
-        self._plan_index = self.DeclareAbstractState(Value[object](None))
-        self._log_index = self.DeclareAbstractState(Value[object](GenerationLog()))
+        self._memory_index = self.DeclareAbstractState(Value[object](GeneratorMemory(standing, None, GenerationLog())))
         # The hand command's last positions and filtered velocity (m, m/s),
         # for the prediction of the hands over the next step (Sec. 6).
         self._hand_memory = self.DeclareDiscreteState(np.concatenate([_hand_positions(v), np.zeros(6)]))
@@ -147,13 +164,13 @@ class WalkingPatternGenerator(LeafSystem):
             "reference",
             lambda: Value[object](standing),
             self._calc_reference,
-            prerequisites_of_calc={self.abstract_state_ticket(self._reference_index)},
+            prerequisites_of_calc={self.abstract_state_ticket(self._memory_index)},
         )
         self.DeclareAbstractOutputPort(
             "generation_log",
             lambda: Value[object](GenerationLog()),
             self._calc_log,
-            prerequisites_of_calc={self.abstract_state_ticket(self._log_index)},
+            prerequisites_of_calc={self.abstract_state_ticket(self._memory_index)},
         )
         self.DeclarePeriodicUnrestrictedUpdateEvent(check_period, 0.0, self._update)
 
@@ -183,45 +200,42 @@ class WalkingPatternGenerator(LeafSystem):
         else:
             v_est = memory[6:]
         plan = self._plan_port.Eval(context) if self._plan_port.HasValue(context) else None
-        last = context.get_abstract_state(self._plan_index).get_value()
-        if plan is None or plan is last or plan == last:
+        memory = context.get_abstract_state(self._memory_index).get_value()
+        if plan is None or plan is memory.plan or plan == memory.plan:
             return EventStatus.Succeeded()
         if not isinstance(plan, StepPlan):
             raise ValueError(f"step_plan must carry a StepPlan, got {type(plan).__name__}")
-        previous = context.get_abstract_state(self._reference_index).get_value()
-        log = context.get_abstract_state(self._log_index).get_value()
+        new_memory = state.get_mutable_abstract_state(self._memory_index)
         wall0 = time.perf_counter()
         try:
             now = _hands_from_vector(hands_now)
             hands = fm.ExtrapolatedHands(
                 now.R_WH, now.p_WH, np.reshape(v_est, (2, 3)), context.get_time(), plan.params.period
             )
-            reference, report = fm.generate(plan, hands, previous, context.get_time(), self._params)
+            reference, report = fm.generate(plan, hands, memory.reference, context.get_time(), self._params)
         except (fm.GenerationError, ValueError) as err:
             # Keep the current reference (it ends standing) and record why.
-            state.get_mutable_abstract_state(self._plan_index).set_value(plan)
-            state.get_mutable_abstract_state(self._log_index).set_value(log.failed(str(err)))
+            new_memory.set_value(dataclasses.replace(memory, plan=plan, log=memory.log.failed(str(err))))
             return EventStatus.Succeeded()
         wall_ms = (time.perf_counter() - wall0) * 1e3
-        state.get_mutable_abstract_state(self._reference_index).set_value(reference)
-        state.get_mutable_abstract_state(self._plan_index).set_value(plan)
-        state.get_mutable_abstract_state(self._log_index).set_value(
-            log.appended(wall_ms, reference.t0, report.iterations, min(report.zmp_error_max), report.arm_ik_ok)
+        log = memory.log.appended(
+            wall_ms, reference.t0, report.iterations, min(report.zmp_error_max), report.arm_ik_ok
         )
+        new_memory.set_value(GeneratorMemory(reference, plan, log))
         return EventStatus.Succeeded()
 
     def _calc_reference(self, context, output):
-        output.set_value(context.get_abstract_state(self._reference_index).get_value())
+        output.set_value(self.reference(context))
 
     def _calc_log(self, context, output):
-        output.set_value(context.get_abstract_state(self._log_index).get_value())
+        output.set_value(self.log(context))
 
     def reference(self, context) -> WalkingReference:
         """The reference held in ``context`` (this system's context)."""
-        return context.get_abstract_state(self._reference_index).get_value()
+        return context.get_abstract_state(self._memory_index).get_value().reference
 
     def log(self, context) -> GenerationLog:
-        return context.get_abstract_state(self._log_index).get_value()
+        return context.get_abstract_state(self._memory_index).get_value().log
 
 
 class FootstepListSource(LeafSystem):
