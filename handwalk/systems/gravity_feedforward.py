@@ -19,10 +19,10 @@ does not depend on the ground contact, which is why a floating-base model
 standing on nothing gives the right answer for them.
 
 The posture changes slowly next to the 1 ms tick, and the gravity torque
-costs about 50 µs to compute, so both inputs are sampled and held every
-``REFRESH_PERIOD_S`` (10 ms): the torque is recomputed at 100 Hz, and a
-limp arm loses its feed-forward within 10 ms of the power cut. Until the
-first sample (the first 1 ms) the feed-forward is zero.
+costs about 50 µs to compute, so the torque and the gains are sampled and
+held every ``REFRESH_PERIOD_S`` (10 ms): the torque is recomputed at 100 Hz,
+and a limp arm loses its feed-forward within 10 ms of the power cut. Until
+the first sample (the first 1 ms) the feed-forward is zero.
 
 The torque itself comes from Drake's C++ blocks (MatrixGain, Adder,
 InverseDynamics in gravity mode); only the gate g ⊙ u, for which pydrake
@@ -99,8 +99,6 @@ def make_gravity_feedforward(nominal: NominalModel) -> Diagram:
     builder = DiagramBuilder()
     # InverseDynamics keeps a reference to the plant: the diagram owns it.
     SharedPointerSystem.AddToBuilder(builder, nominal)
-    hold_state = builder.AddNamedSystem("hold_desired_state", ZeroOrderHold(REFRESH_PERIOD_S, 2 * n))
-    hold_gains = builder.AddNamedSystem("hold_gains", ZeroOrderHold(REFRESH_PERIOD_S, n))
     to_state = builder.AddNamedSystem("to_nominal_state", MatrixGain(D))
     upright = builder.AddNamedSystem("upright_torso", ConstantVectorSource(x0))
     state = builder.AddNamedSystem("nominal_state", Adder(2, nq + nv))
@@ -108,15 +106,19 @@ def make_gravity_feedforward(nominal: NominalModel) -> Diagram:
         "gravity", InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation)
     )
     select = builder.AddNamedSystem("actuated_joints", MatrixGain(S))
+    # The holds sample the torque (which evaluates the chain above) and the
+    # gains every REFRESH_PERIOD_S; between samples nothing is recomputed.
+    hold_torque = builder.AddNamedSystem("hold_torque", ZeroOrderHold(REFRESH_PERIOD_S, n))
+    hold_gains = builder.AddNamedSystem("hold_gains", ZeroOrderHold(REFRESH_PERIOD_S, n))
     gate = builder.AddNamedSystem("gate", Gate(n))
-    builder.Connect(hold_state.get_output_port(), to_state.get_input_port())
-    builder.Connect(hold_gains.get_output_port(), gate.get_input_port(1))
     builder.Connect(to_state.get_output_port(), state.get_input_port(0))
     builder.Connect(upright.get_output_port(), state.get_input_port(1))
     builder.Connect(state.get_output_port(), gravity.get_input_port_estimated_state())
     builder.Connect(gravity.get_output_port_generalized_force(), select.get_input_port())
-    builder.Connect(select.get_output_port(), gate.get_input_port(0))
-    builder.ExportInput(hold_state.get_input_port(), "desired_state")
+    builder.Connect(select.get_output_port(), hold_torque.get_input_port())
+    builder.Connect(hold_torque.get_output_port(), gate.get_input_port(0))
+    builder.Connect(hold_gains.get_output_port(), gate.get_input_port(1))
+    builder.ExportInput(to_state.get_input_port(), "desired_state")
     builder.ExportInput(hold_gains.get_input_port(), "gains")
     builder.ExportOutput(gate.get_output_port(), "feedforward_torque")
     diagram = builder.Build()
