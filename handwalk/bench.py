@@ -20,7 +20,7 @@ import numpy as np
 
 from handwalk.util.atomic import write_json
 
-TIMING_SCENARIOS = ("stand", "fixed_hand")
+TIMING_SCENARIOS = ("stand", "fixed_hand", "walk_forward")
 
 
 def _median_us(fn, repeats: int = 2000) -> dict:
@@ -54,29 +54,47 @@ def kinematics_timing() -> dict:
     }
 
 
-def scenario_timing(names=TIMING_SCENARIOS) -> dict:
+#: Timing runs per scenario. This 2-core VM's speed drifts by up to 1.5×
+#: within minutes, so one run is not a figure: the scenarios run in turns,
+#: each figure is the median over the runs, and every run is kept.
+TIMING_REPEATS = 3
+_RUN_KEYS = ("realtime_factor", "compensator_tick_us", "wall_time_s")
+
+
+def scenario_timing(names=TIMING_SCENARIOS, repeats: int = TIMING_REPEATS) -> dict:
+    """Real-time factor and compensator tick of full scenario runs (no
+    recording), ``repeats`` times each, in turns. Before every run the warm
+    arm IK tick is timed as a reading of the machine's speed at that moment
+    (``machine_arm_ik_us``), so that slow runs can be told from slow code."""
     from handwalk.model.robot import diagrams_dir
     from handwalk.scenarios.run import run_scenario
     from handwalk.scenarios.schema import load_scenario
 
+    paths = {name: diagrams_dir() / f"{name}.yaml" for name in names}
+    runs: dict[str, list] = {name: [] for name, path in paths.items() if path.is_file()}
+    last: dict[str, dict] = {}
+    for _ in range(repeats):
+        for name in runs:
+            machine = kinematics_timing()["arm_ik_tick"]["median_us"]
+            m = run_scenario(load_scenario(paths[name]), out_dir=None, record=False).metrics
+            runs[name].append({"machine_arm_ik_us": machine, **{k: m[k] for k in _RUN_KEYS}})
+            last[name] = m
     out = {}
-    for name in names:
-        path = diagrams_dir() / f"{name}.yaml"
-        if not path.is_file():
-            continue
-        m = run_scenario(load_scenario(path), out_dir=None, record=False).metrics
+    for name, rs in runs.items():
+        m = last[name]
         out[name] = {
-            key: m[key]
-            for key in (
-                "sim_time_s", "wall_time_s", "realtime_factor", "fell",
-                "compensator_tick_us", "pattern_generation_ms", "hand_error_mm",
-            )
-            if key in m
+            "repeats": len(rs),
+            "realtime_factor": round(float(np.median([r["realtime_factor"] for r in rs])), 3),
+            "compensator_tick_us": {
+                q: round(float(np.median([r["compensator_tick_us"][q] for r in rs])), 1) for q in ("median", "p99")
+            },
+            "runs": rs,
+            **{k: m[k] for k in ("sim_time_s", "fell", "pattern_generation_ms", "hand_error_mm") if k in m},
         }
     return out
 
 
-def run_bench(out_dir: Path, only: str | None = None) -> dict:
+def run_bench(out_dir: Path, only: str | None = None, repeats: int = TIMING_REPEATS) -> dict:
     """Runs the benchmarks (all, or ``only`` one part) and writes bench.json."""
     result: dict = {
         "machine": {"python": platform.python_version(), "processor": platform.machine()},
@@ -86,6 +104,6 @@ def run_bench(out_dir: Path, only: str | None = None) -> dict:
 
         result.update(run_pattern_bench(out_dir))
     if only in (None, "timing"):
-        result["timing"] = {"kinematics": kinematics_timing(), "scenarios": scenario_timing()}
+        result["timing"] = {"kinematics": kinematics_timing(), "scenarios": scenario_timing(repeats=repeats)}
     write_json(Path(out_dir) / "bench.json", result)
     return result

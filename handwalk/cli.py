@@ -77,8 +77,10 @@ def _cmd_run(args) -> int:
 def _cmd_bench(args) -> int:
     from handwalk.bench import run_bench
 
+    if args.repeats < 1:
+        raise UserInputError(f"--repeats must be at least 1, got {args.repeats}")
     _check_output_folder(Path(args.out))
-    run_bench(Path(args.out), only=args.only)
+    run_bench(Path(args.out), only=args.only, repeats=args.repeats)
     print(f"wrote {Path(args.out) / 'bench.json'}")
     return 0
 
@@ -96,6 +98,7 @@ def _parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="run the benchmarks")
     bench.add_argument("--out", required=True, help="output folder")
     bench.add_argument("--only", choices=("pattern", "timing"), default=None)
+    bench.add_argument("--repeats", type=int, default=3, help="timing runs per scenario (default 3)")
     bench.set_defaults(func=_cmd_bench)
     return p
 

@@ -82,6 +82,11 @@ def test_cli_exits_2_with_one_line_on_bad_input(tmp_path, capsys):
     assert main(["run", str(tmp_path / "missing.yaml"), "--out", str(out)]) == 2
     assert main(["run", "no_such_scenario", "--out", str(out)]) == 2
     assert main(["frobnicate"]) == 2
+    capsys.readouterr()
+    assert main(["bench", "--out", str(out), "--repeats", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--repeats" in err
+    assert not out.exists()
 
 
 def test_cli_list_names_every_shipped_scenario():
