@@ -20,6 +20,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from handwalk.model import robot as robot_model
 from handwalk.model.plant import add_simulated_robot
 from handwalk.systems.sensors import (
+    FT_SENSORS,
     GaussianSequence,
     SensorNoise,
     ZmpSensor,
@@ -60,6 +61,16 @@ def _standing(noise: SensorNoise | None = None, seed: int = 0):
         footprints += [*X_WF.translation()[:2], RollPitchYaw(X_WF.rotation()).yaw_angle()]
     sensors.zmp_foot_input.FixValue(sensors.zmp.GetMyMutableContextFromRoot(context), footprints)
     return diagram, context, robot, sensors
+
+
+def _stacked_feet(foot_wrenches) -> np.ndarray:
+    """The F/T sensors' stacked ``wrenches`` vector with the two given foot
+    readings (left, right) and made-up wrist readings (the ZMP ignores them)."""
+    stacked = np.arange(6.0 * len(FT_SENSORS))
+    for i, (name, _, _) in enumerate(FT_SENSORS):
+        if name.endswith("_foot_ft"):
+            stacked[6 * i : 6 * i + 6] = foot_wrenches["lr".index(name[0])]
+    return stacked
 
 
 def _read(port, root_context) -> np.ndarray:
@@ -139,27 +150,47 @@ def test_a_raised_foot_reads_no_ground_force_whatever_its_tilt():
 
 def test_zmp_sensor_reads_footprints_and_poses_alike():
     """The ZMP sensor gives the same outputs from footprints (x, y, yaw) as
-    from the equivalent X_WF poses at z = 0."""
+    from the equivalent X_WF poses at z = 0, and those of measured_zmp."""
     wrenches = [np.array([0.5, -1.0, 0.1, 2.0, -3.0, 250.0]), np.array([-0.2, 2.0, 0.0, 1.0, 4.0, 300.0])]
     footprints = np.array([0.1, 0.09, 0.2, 0.05, -0.1, -0.3])
-    poses = np.concatenate(
-        [
-            np.concatenate([RollPitchYaw(0, 0, footprints[3 * i + 2]).ToRotationMatrix().matrix().ravel(),
-                            [*footprints[3 * i : 3 * i + 2], 0.0]])
-            for i in range(2)
-        ]
-    )
+    R_WF = [RollPitchYaw(0, 0, footprints[3 * i + 2]).ToRotationMatrix().matrix() for i in range(2)]
+    p_WF = [[*footprints[3 * i : 3 * i + 2], 0.0] for i in range(2)]
+    poses = np.concatenate([np.concatenate([R.ravel(), p]) for R, p in zip(R_WF, p_WF)])
     out = []
     for mode, feet in (("footprints", footprints), ("poses", poses)):
         zmp = ZmpSensor(mode)
         context = zmp.CreateDefaultContext()
-        for s, w in zip("lr", wrenches):
-            zmp.GetInputPort(f"{s}_foot_ft").FixValue(context, w)
-        zmp.get_input_port(2).FixValue(context, feet)
+        zmp.GetInputPort("wrenches").FixValue(context, _stacked_feet(wrenches))
+        zmp.get_foot_input_port().FixValue(context, feet)
         out.append(np.concatenate([zmp.GetOutputPort(n).Eval(context) for n in
                                    ("p_WZ", "p_WZ_xy", "normal_force", "foot_normal_forces")]))
     np.testing.assert_allclose(out[0], out[1], atol=1e-12)
     assert np.all(np.isfinite(out[0]))
+    feet = [FootSensorGeometry.from_spec(s) for s in "lr"]
+    p_WZ, f_total, normals = measured_zmp(wrenches, R_WF, p_WF, feet)
+    np.testing.assert_allclose(out[0], [*p_WZ, *p_WZ[:2], f_total, *normals], atol=1e-12)
+
+
+def test_zmp_sensor_ports_agree_with_measured_zmp_for_tilted_soles():
+    """With X_WF poses of tilted soles, each output port (each computes on
+    its own) is what measured_zmp gives for the same readings, to the bit."""
+    rng = np.random.default_rng(6)
+    feet = [FootSensorGeometry.from_spec(s) for s in "lr"]
+    zmp = ZmpSensor("poses")
+    context = zmp.CreateDefaultContext()
+    for _ in range(20):
+        wrenches = [np.concatenate([rng.uniform(-5, 5, 3), rng.uniform(-30, 30, 2), [rng.uniform(50, 400)]])
+                    for _ in feet]
+        R_WF = [RollPitchYaw(*rng.uniform(-0.3, 0.3, 3)).ToRotationMatrix().matrix() for _ in feet]
+        p_WF = [rng.uniform(-0.2, 0.2, 3) for _ in feet]
+        zmp.GetInputPort("wrenches").FixValue(context, _stacked_feet(wrenches))
+        zmp.get_foot_input_port().FixValue(context, np.concatenate([np.concatenate([R.ravel(), p])
+                                                                  for R, p in zip(R_WF, p_WF)]))
+        p_WZ, f_total, normals = measured_zmp(wrenches, R_WF, p_WF, feet)
+        np.testing.assert_array_equal(zmp.GetOutputPort("p_WZ").Eval(context), p_WZ)
+        np.testing.assert_array_equal(zmp.GetOutputPort("p_WZ_xy").Eval(context), p_WZ[:2])
+        assert zmp.GetOutputPort("normal_force").Eval(context)[0] == f_total
+        np.testing.assert_array_equal(zmp.GetOutputPort("foot_normal_forces").Eval(context), normals)
 
 
 def test_bad_noise_is_rejected_with_the_field_named():
@@ -256,6 +287,13 @@ def test_standing_zmp_is_the_com_ground_projection():
     assert f_feet == pytest.approx([mg / 2, mg / 2], rel=5e-3)
     # The raw ankle sensor reads +z: the weight above it.
     assert _read(sensors.foot_ft["l"], context)[5] > 0.4 * mg
+    # The single-sensor ports are slices of the stacked one, in FT_SENSORS order.
+    single = {**{f"{s}_wrist_ft": p for s, p in sensors.wrist_ft.items()},
+              **{f"{s}_foot_ft": p for s, p in sensors.foot_ft.items()}}
+    np.testing.assert_array_equal(
+        _read(sensors.force_torque.GetOutputPort("wrenches"), context),
+        np.concatenate([_read(single[name], context) for name, _, _ in FT_SENSORS]),
+    )
 
 
 def test_noise_is_seeded_reproducible_and_has_the_configured_std():

@@ -41,20 +41,27 @@ built, with no seeding step; Drake's RandomSource would need
 ``SetRandomContext`` on every new Context, and its default seeds depend on how
 many sources the process has constructed.
 
-Cost (``python examples/bench_sensors.py``, 2-core VM, standing robot)
------------------------------------------------------------------------
+Cost (2-core VM)
+----------------
 Encoders and IMU are Drake C++ blocks (MatrixGain selectors, Gyroscope) and
 cost next to nothing. The F/T must read the plant's reaction forces, an
-abstract list that pydrake converts to Python (~15 µs for the 40 joints), so
-F/T and ZMP are Python LeafSystems that compute lazily, once per tick, into
-cache entries shared by their output ports. Reading every port every tick
-adds about 160-230 µs to a 280-370 µs plant step (RTF 3.6 → 2.3 in the best
-run); reading the ZMP and the foot forces right after a step costs ~70 µs
-(~83 µs before the ZMP arithmetic moved to plain floats), the wrist F/T
-~50 µs, the encoders ~12 µs. Noise adds ~60 µs. Of the ZMP's cost, the
-reaction-force list conversion is fixed; the ZMP itself depends on the
-believed foot poses too, so a reader after the estimator's update (a logger
-of the ZMP, say) pays for it a second time in the same tick.
+abstract list that pydrake converts to Python whole (10-15 µs for the 40
+joints, ~20 µs in the closed loop; pydrake has no access to single
+entries), so F/T and ZMP are Python LeafSystems. Each call from C++ into
+Python costs several µs, so they make few: the F/T compute the stacked
+``wrenches`` port once per tick (the single-sensor ports slice its cached
+value), the ZMP reads that one port, and each ZMP port computes from its
+inputs, with no cache entry in between. In the closed loop (``handwalk run
+fixed_hand``, exclusive wall time per 1 ms tick) the F/T cost ~39 µs and
+the two ZMP ports the controllers read ~18 µs, in three Python calls (six,
+and ~70 µs, with a cache entry behind each system and the ZMP reading the
+two foot ports). On the standing robot (``python examples/bench_sensors.py``)
+reading every port every tick adds about 155-160 µs to a 265-285 µs plant
+step (RTF 3.8 → 2.3 in the best run); reading the ZMP and the foot forces
+right after a step costs 60-70 µs, the wrist F/T 53-60 µs, the encoders
+~10 µs. Noise adds 50-60 µs. The ZMP depends on the believed foot poses too,
+so a reader after the estimator's update (a logger of the ZMP, say) pays for
+it a second time in the same tick.
 """
 
 from __future__ import annotations
@@ -73,7 +80,6 @@ from pydrake.systems.framework import (
     InputPort,
     LeafSystem,
     OutputPort,
-    ValueProducer,
 )
 from pydrake.systems.primitives import Adder, MatrixGain
 from pydrake.systems.sensors import Gyroscope
@@ -309,6 +315,16 @@ def measured_zmp(
     return np.array(p_WZ), f_z, normals
 
 
+_LEVEL_Z_ROW = (0.0, 0.0, 1.0)  # of R_WF for a sole on level ground
+
+
+def _plate_weight_S(foot: FootSensorGeometry, r20: float, r21: float, r22: float) -> tuple[float, ...]:
+    """The weight (N) of the plate below a foot sensor, in S, from the z row
+    of R_WF: R_SW (0, 0, −m g) = −m g (r20, r21, r22), S parallel to F."""
+    mg = foot.plate_mass * GRAVITY
+    return -mg * r20, -mg * r21, -mg * r22
+
+
 def _zmp_floats(readings, rotations, positions, feet, min_normal_force):
     """:func:`measured_zmp` on plain floats: six floats per reading, nine
     (row-major) per R_WF, three per p_WF; returns p_WZ as three floats."""
@@ -317,9 +333,8 @@ def _zmp_floats(readings, rotations, positions, feet, min_normal_force):
     normals = []
     for (t0, t1, t2, f0, f1, f2), R, (p0, p1, p2), foot in zip(readings, rotations, positions, feet):
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-        # 1. The plate's weight in S: R_SW (0, 0, -m g) = -m g (z row of R_WF).
-        mg = foot.plate_mass * GRAVITY
-        g0, g1, g2 = -mg * r20, -mg * r21, -mg * r22
+        # 1. The ground's wrench on the foot: the reading minus the plate's weight.
+        g0, g1, g2 = _plate_weight_S(foot, r20, r21, r22)
         c0, c1, c2 = foot.p_SPcm
         f0, f1, f2 = f0 - g0, f1 - g1, f2 - g2
         t0, t1, t2 = t0 - (c1 * g2 - c2 * g1), t1 - (c2 * g0 - c0 * g2), t2 - (c0 * g1 - c1 * g0)
@@ -412,7 +427,9 @@ class ForceTorqueSensors(LeafSystem):
     Each sensor is read from the weld whose child is its outboard body
     (``{s}_hand_weld``, ``{s}_sole_weld``), whose reaction force is the force
     on that child at the joint frame; the map to S is fixed and precomputed.
-    The list of all reaction forces is converted to Python once per tick.
+    The ``wrenches`` port computes all four once per tick (the list of all
+    reaction forces is converted to Python then); the single-sensor ports
+    are slices of it.
     """
 
     def __init__(
@@ -446,44 +463,43 @@ class ForceTorqueSensors(LeafSystem):
         self._forces = self.DeclareAbstractInputPort(
             "reaction_forces", AbstractValue.Make([SpatialForce()])
         )
-        self._wrenches = self.DeclareCacheEntry(
-            description="stacked F/T wrenches",
-            value_producer=ValueProducer(
-                allocate=AbstractValue.Make(np.zeros(A.shape[0])).Clone, calc=self._calc_wrenches
-            ),
-            # Noise makes the readings depend on the tick, hence on time.
+        # Noise makes the readings depend on the tick, hence on time.
+        self._stacked = self.DeclareVectorOutputPort(
+            "wrenches",
+            A.shape[0],
+            self._calc_wrenches,
             prerequisites_of_calc={self._forces.ticket()}
             | ({self.time_ticket()} if self._noise is not None else set()),
         )
-        self.DeclareVectorOutputPort(
-            "wrenches", A.shape[0], self._calc_all, prerequisites_of_calc={self._wrenches.ticket()}
-        )
+        # The single sensors slice the stacked port's cached value, so a
+        # reader of the stacked port (the ZMP) costs one Python call a tick.
         for i, (name, _, _) in enumerate(FT_SENSORS):
             self.DeclareVectorOutputPort(
                 name,
                 6,
                 lambda context, output, s=slice(6 * i, 6 * i + 6): output.SetFromVector(
-                    self._wrenches.Eval(context)[s]
+                    self._stacked.Eval(context)[s]
                 ),
-                prerequisites_of_calc={self._wrenches.ticket()},
+                prerequisites_of_calc={self._stacked.cache_entry().ticket()},
             )
 
-    def _calc_wrenches(self, context, value):
+    def _calc_wrenches(self, context, output):
+        # Eval converts the whole reaction-force list to Python (about half
+        # the cost); pydrake has no cheaper way to reach four of its entries.
+        # One 24×24 product beats four 6×6 ones: numpy's cost is per call.
         forces = self._forces.Eval(context)
         y = self._A @ np.concatenate([forces[j].get_coeffs() for j in self._joints])
         if self._noise is not None:
             y += self._noise.sample(_tick(context.get_time(), self._period))
-        value.set_value(y)
-
-    def _calc_all(self, context, output):
-        output.SetFromVector(self._wrenches.Eval(context))
+        output.SetFromVector(y)
 
 
 class ZmpSensor(LeafSystem):
     """The measured ZMP from the two foot F/T sensors.
 
-    Inputs: ``l_foot_ft``, ``r_foot_ft`` (6 each, [τ; f] in S as from
-    :class:`ForceTorqueSensors`) and the sole poses F = ``{s}_sole`` that the
+    Inputs: ``wrenches`` (24: the stacked readings of
+    :class:`ForceTorqueSensors`, [τ; f] in each S, in :data:`FT_SENSORS`
+    order; the feet's are used) and the sole poses F = ``{s}_sole`` that the
     controllers believe, left then right, either as
     ``footprints`` (6: x, y (m), yaw (rad) of each sole on level ground z = 0,
     the estimator's format) or as ``X_WF`` (24: each pose R_WF row-major then
@@ -497,6 +513,12 @@ class ZmpSensor(LeafSystem):
     believed sole orientation. Outputs feed through from the inputs, so the
     foot poses must come from a system whose output does not depend directly
     on these outputs (a discrete estimator does not).
+
+    Each port computes its value from the inputs, with no cache entry in
+    between: every Python call from Drake costs microseconds, and the
+    controllers read ``p_WZ_xy`` and ``foot_normal_forces``, of which the
+    second needs only the normal forces. A reader of ``p_WZ`` or
+    ``normal_force`` as well computes the ZMP once more.
     """
 
     FOOT_INPUTS = ("footprints", "poses")
@@ -510,29 +532,29 @@ class ZmpSensor(LeafSystem):
         self._min_force = float(min_normal_force)
         self._footprints = foot_input == "footprints"
         self._geometry = tuple(FootSensorGeometry.from_spec(s) for s in spec.SIDES)
+        names = [name for name, _, _ in FT_SENSORS]
+        first = [6 * names.index(f"{s}_foot_ft") for s in spec.SIDES]
+        self._foot_rows = tuple(slice(i, i + 6) for i in first)
+        self._f_z_rows = tuple(i + 5 for i in first)
+        self._level_plate_weights_z = tuple(_plate_weight_S(f, *_LEVEL_Z_ROW)[2] for f in self._geometry)
 
-        self._ft = [self.DeclareVectorInputPort(f"{s}_foot_ft", 6) for s in spec.SIDES]
+        self._wrenches = self.DeclareVectorInputPort("wrenches", 6 * len(FT_SENSORS))
         if self._footprints:
             self._feet = self.DeclareVectorInputPort("footprints", 3 * len(spec.SIDES))
         else:
             self._feet = self.DeclareVectorInputPort("X_WF", 12 * len(spec.SIDES))
-        self._result = self.DeclareCacheEntry(
-            description="p_WZ, total and per-foot normal forces",
-            value_producer=ValueProducer(allocate=AbstractValue.Make(np.zeros(6)).Clone, calc=self._calc),
-            prerequisites_of_calc={p.ticket() for p in (*self._ft, self._feet)},
-        )
-        for name, size, part in (
-            ("p_WZ", 3, slice(0, 3)),
-            ("p_WZ_xy", 2, slice(0, 2)),
-            ("normal_force", 1, slice(3, 4)),
-            ("foot_normal_forces", 2, slice(4, 6)),
+        inputs = {self._wrenches.ticket(), self._feet.ticket()}
+        for name, size, calc in (
+            ("p_WZ", 3, self._calc_p_WZ),
+            ("p_WZ_xy", 2, self._calc_p_WZ_xy),
+            ("normal_force", 1, self._calc_normal_force),
+            ("foot_normal_forces", 2, self._calc_foot_normal_forces),
         ):
-            self.DeclareVectorOutputPort(
-                name,
-                size,
-                lambda context, output, s=part: output.SetFromVector(self._result.Eval(context)[s]),
-                prerequisites_of_calc={self._result.ticket()},
-            )
+            self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc=inputs)
+
+    def get_foot_input_port(self) -> InputPort:
+        """The sole-pose input, ``footprints`` or ``X_WF``."""
+        return self._feet
 
     def foot_poses(self, context) -> tuple[np.ndarray, np.ndarray]:
         """R_WF (2, 3, 3) and p_WF (2, 3) of the soles, from the input."""
@@ -543,21 +565,47 @@ class ZmpSensor(LeafSystem):
         """The soles' R_WF (nine floats each, row-major) and p_WF (three)."""
         v = self._feet.Eval(context).tolist()
         if self._footprints:
-            R, p = [], []
-            for x, y, yaw in (v[0:3], v[3:6]):
-                c, s = math.cos(yaw), math.sin(yaw)
-                R.append((c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0))
-                p.append((x, y, 0.0))
-            return R, p
-        return [v[0:9], v[12:21]], [v[9:12], v[21:24]]
+            x0, y0, yaw0, x1, y1, yaw1 = v
+            c0, s0, c1, s1 = math.cos(yaw0), math.sin(yaw0), math.cos(yaw1), math.sin(yaw1)
+            return (
+                ((c0, -s0, 0.0, s0, c0, 0.0, 0.0, 0.0, 1.0), (c1, -s1, 0.0, s1, c1, 0.0, 0.0, 0.0, 1.0)),
+                ((x0, y0, 0.0), (x1, y1, 0.0)),
+            )
+        return (v[0:9], v[12:21]), (v[9:12], v[21:24])
 
-    def _calc(self, context, value):
-        # On plain floats and into the cached array in place: numpy calls on
-        # 3-vectors cost more than the arithmetic (about 10 µs a tick).
+    def _plate_weights_z(self, context):
+        """The z (sole normal) component in S of each plate's weight (N),
+        from the z rows of the believed R_WF: constant for footprints."""
+        if self._footprints:
+            return self._level_plate_weights_z
+        v = self._feet.Eval(context).tolist()
+        return tuple(_plate_weight_S(foot, *z)[2] for foot, z in zip(self._geometry, (v[6:9], v[18:21])))
+
+    def _zmp(self, context):
+        # On plain floats: numpy calls on 3-vectors cost more than the
+        # arithmetic (about 10 µs a tick).
+        w = self._wrenches.Eval(context).tolist()
         R_WF, p_WF = self._foot_poses_floats(context)
-        readings = [port.Eval(context).tolist() for port in self._ft]
-        p_WZ, f_total, normals = _zmp_floats(readings, R_WF, p_WF, self._geometry, self._min_force)
-        value.get_mutable_value()[:] = (*p_WZ, f_total, *normals)
+        left, right = self._foot_rows
+        return _zmp_floats((w[left], w[right]), R_WF, p_WF, self._geometry, self._min_force)
+
+    def _calc_p_WZ(self, context, output):
+        output.SetFromVector(self._zmp(context)[0])
+
+    def _calc_p_WZ_xy(self, context, output):
+        x, y, _ = self._zmp(context)[0]
+        output.SetAtIndex(0, x)
+        output.SetAtIndex(1, y)
+
+    def _calc_normal_force(self, context, output):
+        output.SetAtIndex(0, self._zmp(context)[1])
+
+    def _calc_foot_normal_forces(self, context, output):
+        # The readings' f_z minus the plates' weight, as in _zmp_floats.
+        w = self._wrenches.Eval(context)
+        (g_l, g_r), (i_l, i_r) = self._plate_weights_z(context), self._f_z_rows
+        output.SetAtIndex(0, w[i_l] - g_l)
+        output.SetAtIndex(1, w[i_r] - g_r)
 
 
 def _check_period(period_s) -> float:
@@ -746,8 +794,7 @@ def add_sensors(
 
     zmp = builder.AddSystem(ZmpSensor(zmp_foot_input))
     zmp.set_name(f"{prefix}_zmp")
-    for s in spec.SIDES:
-        builder.Connect(ft.GetOutputPort(f"{s}_foot_ft"), zmp.GetInputPort(f"{s}_foot_ft"))
+    builder.Connect(ft.GetOutputPort("wrenches"), zmp.GetInputPort("wrenches"))
 
     return Sensors(
         period=plant.time_step(),
@@ -761,7 +808,7 @@ def add_sensors(
         imu_angular_velocity=imu.GetOutputPort("angular_velocity"),
         wrist_ft={s: ft.GetOutputPort(f"{s}_wrist_ft") for s in spec.SIDES},
         foot_ft={s: ft.GetOutputPort(f"{s}_foot_ft") for s in spec.SIDES},
-        zmp_foot_input=zmp.get_input_port(len(spec.SIDES)),
+        zmp_foot_input=zmp.get_foot_input_port(),
         p_WZ=zmp.GetOutputPort("p_WZ"),
         measured_zmp=zmp.GetOutputPort("p_WZ_xy"),
         normal_force=zmp.GetOutputPort("normal_force"),
