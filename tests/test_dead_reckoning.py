@@ -1,15 +1,43 @@
 """Dead reckoning from the support foot (handwalk.kinematics.dead_reckoning)."""
 
-import numpy as np
+import dataclasses
 
+import numpy as np
+import pytest
+
+from handwalk.kinematics.chain import leg_axis_chain
 from handwalk.kinematics.dead_reckoning import (
+    LegFloats,
     footprint_of,
     sole_in_torso,
+    sole_in_torso_scalar,
     support_after,
     torso_from_support,
 )
 from handwalk.kinematics.rotations import rot_z
 from handwalk.model import robot
+
+
+def test_closed_form_leg_kinematics_matches_the_chain():
+    """The estimator's closed-form sole pose equals the serial chain's (the
+    array forward kinematics checked against Drake), to rounding, over the
+    joint range and beyond, for both legs; negative axis signs are honoured."""
+    rng = np.random.default_rng(12)
+    for side in robot.LEG:
+        for _ in range(200):
+            q = rng.uniform(-2.0, 2.0, 6)
+            R_TS, p_TS = sole_in_torso(side, q)
+            R9, p = sole_in_torso_scalar(side, q.tolist())
+            np.testing.assert_allclose(np.reshape(R9, (3, 3)), R_TS, rtol=0, atol=1e-14)
+            np.testing.assert_allclose(p, p_TS, rtol=0, atol=1e-14)
+    chain = leg_axis_chain("l")
+    flipped = dataclasses.replace(chain, axis_sign=(-1.0, 1.0, -1.0, -1.0, -1.0, 1.0))
+    q = rng.uniform(-1.0, 1.0, 6).tolist()
+    for closed_form, chained in zip(LegFloats.of(flipped).forward(q), flipped.forward_floats(q)):
+        np.testing.assert_allclose(closed_form, chained, rtol=0, atol=1e-14)
+    with pytest.raises(ValueError, match="not a yaw-roll-pitch hip"):
+        LegFloats.of(dataclasses.replace(chain, axis=(2, 0, 1, 1, 0, 1)))
+
 
 def test_torso_pose_round_trips_through_the_support_footprint():
     """A torso placed anywhere over a flat support foot is recovered exactly
@@ -27,6 +55,7 @@ def test_torso_pose_round_trips_through_the_support_footprint():
         fp = footprint_of(R_WT, p_WT, R_TS, p_TS)
         np.testing.assert_allclose(fp, [p_WS[0], p_WS[1], yaw], atol=1e-12)
         np.testing.assert_allclose(torso_from_support(R_WT, fp, p_TS), p_WT, atol=1e-12)
+
 
 def test_support_switches_at_touchdown_with_hysteresis():
     """A foot counts as down above 150 N and up below 30 N; the support

@@ -49,7 +49,7 @@ class DeadReckoningEstimator(LeafSystem):
         super().__init__()
         self.set_name("estimator")
         n = robot_model.NUM_JOINTS
-        self._leg = {side: robot_model.as_slice(robot_model.LEG[side]) for side in CODE_SIDE}
+        self._leg_l, self._leg_r = (robot_model.as_slice(robot_model.LEG[side]) for side in CODE_SIDE)
         self._on = float(touchdown_force_n)
         self._off = float(liftoff_force_n)
         self._q = self.DeclareVectorInputPort("joint_positions", n)
@@ -70,34 +70,36 @@ class DeadReckoningEstimator(LeafSystem):
     def _update(self, context, discrete_state):
         """One 1 ms update, on plain floats (numpy and Drake's Quaternion cost
         more per call than the arithmetic on 3-vectors). The state is updated
-        in place: Drake hands a discrete update the current values."""
+        in place: Drake hands a discrete update the current values, so the
+        groups that did not change are left alone."""
         q = self._q.Eval(context).tolist()
         R_WT = quaternion_rotation(self._imu.Eval(context).tolist())
         f_left, f_right = self._forces.Eval(context).tolist()
         support_value = discrete_state.get_mutable_value(self._support)
-        footprints_value = discrete_state.get_mutable_value(self._footprints)
-        old = CODE_SIDE[int(support_value[0])]
-        flat = footprints_value.tolist()
-        footprints = [flat[0:3], flat[3:6]]
-        soles = {s: sole_in_torso_scalar(s, q[self._leg[s]]) for s in CODE_SIDE}
-
         contact_value = discrete_state.get_mutable_value(self._contact)
-        support, contact, touchdown = support_after(
-            old, (contact_value[0] > 0.5, contact_value[1] > 0.5), f_left, f_right, self._on, self._off
-        )
-        contact_value[:] = contact
+        old = int(support_value[0])
+        left, right = contact_value.tolist()
+        was = (left > 0.5, right > 0.5)
+        support, contact, touchdown = support_after(CODE_SIDE[old], was, f_left, f_right, self._on, self._off)
+        if contact != was:
+            contact_value[:] = contact
         if touchdown:
             discrete_state.get_mutable_value(self._touchdowns)[0] += 1.0
-        if support != old:
-            # Touchdown: the new support footprint is where the chain from the
-            # old support foot puts it now.
-            p_WT = torso_from_support_scalar(R_WT, footprints[CODE_SIDE.index(old)], soles[old][1])
-            footprints[CODE_SIDE.index(support)] = footprint_of_scalar(R_WT, p_WT, *soles[support])
-
+        # Both soles every tick: the support one places the torso, the other
+        # gets its footprint from there.
+        soles = (sole_in_torso_scalar("l", q[self._leg_l]), sole_in_torso_scalar("r", q[self._leg_r]))
+        footprints_value = discrete_state.get_mutable_value(self._footprints)
+        flat = footprints_value.tolist()
+        footprints = [flat[0:3], flat[3:6]]
         k = CODE_SIDE.index(support)
-        p_WT = torso_from_support_scalar(R_WT, footprints[k], soles[support][1])
-        footprints[1 - k] = footprint_of_scalar(R_WT, p_WT, *soles[CODE_SIDE[1 - k]])
-
+        if k != old:
+            # The support moved (a touchdown, or the support foot lifting out
+            # of double support): the new support footprint is where the
+            # chain from the old support foot puts it now.
+            p_WT = torso_from_support_scalar(R_WT, footprints[old], soles[old][1])
+            footprints[k] = footprint_of_scalar(R_WT, p_WT, *soles[k])
+            support_value[0] = SIDE_CODE[support]
+        p_WT = torso_from_support_scalar(R_WT, footprints[k], soles[k][1])
+        footprints[1 - k] = footprint_of_scalar(R_WT, p_WT, *soles[1 - k])
         discrete_state.get_mutable_value(self._pose)[:] = (*R_WT, *p_WT)
-        support_value[0] = SIDE_CODE[support]
         footprints_value[:] = (*footprints[0], *footprints[1])
