@@ -1,11 +1,13 @@
 """``handwalk bench``: the benchmarks behind the performance figures.
 
-Two parts, each written into one ``bench.json``:
+Three parts, each written into one ``bench.json``:
 
 - ``pattern``: the pattern methods compared on one footstep plan
   (:func:`handwalk.walking.bench.run_pattern_bench`);
 - ``timing``: per-call costs of the 1 kHz kinematics, and the real-time
-  factor and compensator tick cost of full scenario runs on this machine.
+  factor and compensator tick cost of full scenario runs on this machine;
+- ``robustness``: the model-error experiment (Sec. 4) swept over the size of
+  the CoM error, with the compensator's feedback on and off.
 
 Speed lives here, never in the tests.
 """
@@ -94,6 +96,49 @@ def scenario_timing(names=TIMING_SCENARIOS, repeats: int = TIMING_REPEATS) -> di
     return out
 
 
+#: CoM offsets (m, +x, every link) of the robustness sweep.
+SWEEP_COM_OFFSETS_M = (0.0, 0.03, 0.05, 0.06, 0.065, 0.07, 0.08)
+
+
+def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
+    """Sec. 4 as a curve rather than one pair: ``fixed_hand_model_error``
+    with every link's CoM moved forward by each offset, run with the
+    compensator's feedback on and off. Reports, per offset and setting,
+    whether the robot fell (and when), the hand error RMS and the smallest
+    ZMP margin; and the largest offset each setting survived."""
+    import dataclasses
+
+    from handwalk.model.robot import diagrams_dir
+    from handwalk.scenarios.run import run_scenario
+    from handwalk.scenarios.schema import load_scenario, validate
+
+    base = load_scenario(diagrams_dir() / "fixed_hand_model_error.yaml")
+    out: dict = {"scenario": base.name, "com_offset_x_m": list(offsets_m)}
+    for feedback in (True, False):
+        rows = []
+        for dx in offsets_m:
+            scenario = dataclasses.replace(
+                base,
+                model_error=dataclasses.replace(base.model_error, com_offset=(dx, 0.0, 0.0)),
+                compensator=dataclasses.replace(base.compensator, feedback=feedback),
+            )
+            validate(scenario)
+            m = run_scenario(scenario, out_dir=None, record=False).metrics
+            rows.append({
+                "com_offset_x_m": dx,
+                "fell": m["fell"],
+                **({"fall_time_s": m["fall_time_s"]} if "fall_time_s" in m else {}),
+                "steps": m["steps"],
+                "hand_error_rms_mm": round(m["hand_error_mm"]["right"]["rms"], 3),
+                **({"zmp_margin_mm_min": m["zmp_margin_mm_min"]} if "zmp_margin_mm_min" in m else {}),
+            })
+        key = "feedback" if feedback else "no_feedback"
+        out[key] = rows
+        survived = [r["com_offset_x_m"] for r in rows if not r["fell"]]
+        out[f"{key}_largest_survived_m"] = max(survived) if survived else None
+    return out
+
+
 def run_bench(out_dir: Path, only: str | None = None, repeats: int = TIMING_REPEATS) -> dict:
     """Runs the benchmarks (all, or ``only`` one part) and writes bench.json."""
     result: dict = {
@@ -105,5 +150,7 @@ def run_bench(out_dir: Path, only: str | None = None, repeats: int = TIMING_REPE
         result.update(run_pattern_bench(out_dir))
     if only in (None, "timing"):
         result["timing"] = {"kinematics": kinematics_timing(), "scenarios": scenario_timing(repeats=repeats)}
+    if only in (None, "robustness"):
+        result["robustness"] = robustness_sweep()
     write_json(Path(out_dir) / "bench.json", result)
     return result
