@@ -23,5 +23,3 @@ model_error:
   com_offset: [0.065, 0.0, 0.0]
 compensator:
   feedback: true
-  limit_m: 0.08
-  k_tilt: 0.0

@@ -21,5 +21,3 @@ model_error:
   com_offset: [0.065, 0.0, 0.0]
 compensator:
   feedback: false
-  limit_m: 0.08
-  k_tilt: 0.0

@@ -97,7 +97,7 @@ def scenario_timing(names=TIMING_SCENARIOS, repeats: int = TIMING_REPEATS) -> di
 
 
 #: CoM offsets (m, +x, every link) of the robustness sweep.
-SWEEP_COM_OFFSETS_M = (0.0, 0.03, 0.05, 0.06, 0.065, 0.07, 0.08)
+SWEEP_COM_OFFSETS_M = (0.0, 0.04, 0.06, 0.065, 0.07, 0.075, 0.08, 0.09, 0.1)
 
 
 def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
@@ -105,7 +105,7 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
     with every link's CoM moved forward by each offset, run with the
     compensator's feedback on and off. Reports, per offset and setting,
     whether the robot fell (and when), the hand error RMS and the smallest
-    ZMP margin; and the largest offset each setting survived."""
+    ZMP margin; and the offset up to which each setting always survived."""
     import dataclasses
 
     from handwalk.model.robot import diagrams_dir
@@ -134,8 +134,12 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
             })
         key = "feedback" if feedback else "no_feedback"
         out[key] = rows
-        survived = [r["com_offset_x_m"] for r in rows if not r["fell"]]
-        out[f"{key}_largest_survived_m"] = max(survived) if survived else None
+        # The largest offset up to which every run survived: a lone survivor
+        # past a fall is luck, not margin.
+        falls = [r["com_offset_x_m"] for r in rows if r["fell"]]
+        out[f"{key}_survives_up_to_m"] = max(
+            (dx for dx in offsets_m if not falls or dx < min(falls)), default=None
+        )
     return out
 
 

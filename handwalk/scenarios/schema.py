@@ -22,6 +22,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from handwalk.errors import ScenarioError
 from handwalk.model.plant import ModelError
+from handwalk.walking.balance import ComplianceGains
 
 HAND_COMMAND_KINDS = ("fixed", "circle", "linear")
 EMERGENCY_MODES = ("release", "limp")
@@ -65,11 +66,11 @@ class CompensatorConfig:
     """
 
     feedback: bool = True
-    mass_ratio: float = 10.0
-    damping_ratio: float = 1.0
-    stiffness: float = 2.0
-    k_tilt: float = 1.0
-    limit_m: float = 0.03
+    mass_ratio: float = ComplianceGains.mass_ratio
+    damping_ratio: float = ComplianceGains.damping_ratio
+    stiffness: float = ComplianceGains.stiffness
+    k_tilt: float = ComplianceGains.k_tilt
+    limit_m: float = ComplianceGains.limit_m
 
 
 @dataclasses.dataclass

@@ -24,6 +24,16 @@ small K so that Δp leaks back to zero when the error vanishes; statically it
 cancels g / (g + K) of a constant ZMP offset (a robot whose centre of mass
 sits too far forward presses its ZMP forward, and the torso moves back).
 Each component of Δp is clamped to ±``limit_m``.
+
+The gains (``ComplianceGains`` defaults) were chosen by measurement on the
+closed loop (``handwalk bench --only robustness`` and push runs): the law is
+meant for model error, which is slow, and a fast loop hurts. With M = 10 h
+(a 4.5 s natural period) the lateral offset fed energy into the gait's sway
+after a 12 N·s push until the robot fell sideways, where the same robot
+without feedback recovered; M = 30 h (8 s) does not, and it still cancels a
+6.5–7.5 cm CoM error that topples the open-loop robot. The IMU lean term is
+kept small (k_tilt = 0.1): the torso's lean swings with the gait, and at
+k_tilt ≥ 0.2 it brought the same falls back.
 """
 
 from __future__ import annotations
@@ -48,11 +58,11 @@ class ComplianceGains:
     limit_m: bound of each horizontal component of the offset (m).
     """
 
-    mass_ratio: float = 10.0
+    mass_ratio: float = 30.0
     damping_ratio: float = 1.0
     stiffness: float = 2.0
-    k_tilt: float = 1.0
-    limit_m: float = 0.03
+    k_tilt: float = 0.1
+    limit_m: float = 0.05
 
     def __post_init__(self):
         if not (self.mass_ratio > 1.0 and self.damping_ratio > 0.0 and self.stiffness >= 0.0
