@@ -268,6 +268,8 @@ class _ArmModel:
     middle_list: list[float]
     span_list: list[float]
     velocity_list: list[float]
+    # :func:`chain.compile_axis_chain` of this arm: forward(s, c).
+    forward: object
 
 
 @functools.cache
@@ -292,14 +294,15 @@ def _arm_model(side: str) -> _ArmModel:
         middle_list=(0.5 * (lower + upper)).tolist(),
         span_list=(upper - lower).tolist(),
         velocity_list=[j.velocity for j in joints],
+        forward=chain.compile_axis_chain(ac.axis, ac.axis_sign, ac.offsets, ac.p_tip),
     )
 
 
 def _forward(m: _ArmModel, s, c):
     """Forward kinematics of the arm: :func:`chain.axis_chain_forward` on
-    this arm's axes (R_TH row-major, p_TH, and every joint's axis and origin
-    in T, for :func:`_jacobian`)."""
-    return chain.axis_chain_forward(m.axis, m.axis_sign, m.offsets, m.p_tip, s, c)
+    this arm's axes, compiled (R_TH row-major, p_TH, and every joint's axis
+    and origin in T, for :func:`_jacobian`)."""
+    return m.forward(s, c)
 
 
 def _jacobian(tip, frames):

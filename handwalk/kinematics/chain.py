@@ -199,6 +199,62 @@ def axis_chain_forward(axis, axis_sign, offsets, p_tip, s, c):
     return (r00, r01, r02, r10, r11, r12, r20, r21, r22), tip, (axes, origins)
 
 
+# What turning about x, y or z does to R in R ← R · R_axis(θ) (it mixes two
+# columns), and which column is then the joint axis, as source text for
+# :func:`compile_axis_chain`; the same updates as :func:`axis_chain_forward`.
+_TURN = {
+    0: "r01, r02, r11, r12, r21, r22 = (c * r01 + s * r02, c * r02 - s * r01, "
+       "c * r11 + s * r12, c * r12 - s * r11, c * r21 + s * r22, c * r22 - s * r21)",
+    1: "r00, r02, r10, r12, r20, r22 = (c * r00 - s * r02, s * r00 + c * r02, "
+       "c * r10 - s * r12, s * r10 + c * r12, c * r20 - s * r22, s * r20 + c * r22)",
+    2: "r00, r01, r10, r11, r20, r21 = (c * r00 + s * r01, c * r01 - s * r00, "
+       "c * r10 + s * r11, c * r11 - s * r10, c * r20 + s * r21, c * r21 - s * r20)",
+}
+_COLUMN = {0: ("r00", "r10", "r20"), 1: ("r01", "r11", "r21"), 2: ("r02", "r12", "r22")}
+
+
+def _move(o) -> str:
+    """Source of p ← p + R · o for a constant offset o."""
+    ox, oy, oz = (repr(float(x)) for x in o)
+    return (f"px, py, pz = (px + r00 * {ox} + r01 * {oy} + r02 * {oz}, "
+            f"py + r10 * {ox} + r11 * {oy} + r12 * {oz}, pz + r20 * {ox} + r21 * {oy} + r22 * {oz})")
+
+
+def compile_axis_chain(axis, axis_sign, offsets, p_tip):
+    """:func:`axis_chain_forward` specialised to one chain, as straight-line
+    Python: the loop, the branch on each joint's axis and the zero offsets
+    are resolved once, here, instead of on every call.
+
+    Returns ``forward(s, c)`` with the arguments and results of
+    ``axis_chain_forward(axis, axis_sign, offsets, p_tip, s, c)``, bit for
+    bit (the tests check it), for plain floats or arrays of samples.
+    """
+    n = len(axis)
+    lines = [
+        "def forward(s, c):",
+        f"    {', '.join(f's{i}' for i in range(n))}, = s",
+        f"    {', '.join(f'c{i}' for i in range(n))}, = c",
+        "    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0",
+        "    px = py = pz = 0.0",
+    ]
+    for i in range(n):
+        if any(offsets[i]):
+            lines.append("    " + _move(offsets[i]))
+        lines.append(f"    s, c = s{i}, c{i}")
+        lines.append("    " + _TURN[axis[i]])
+        sign = "" if axis_sign[i] > 0.0 else "-"
+        lines.append(f"    a{i} = ({', '.join(sign + r for r in _COLUMN[axis[i]])})")
+        lines.append(f"    o{i} = (px, py, pz)")
+    lines.append("    " + _move(p_tip))
+    lines.append(
+        "    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), "
+        f"([{', '.join(f'a{i}' for i in range(n))}], [{', '.join(f'o{i}' for i in range(n))}])"
+    )
+    namespace: dict = {}
+    exec(compile("\n".join(lines), f"<axis chain of {n} joints>", "exec"), namespace)
+    return namespace["forward"]
+
+
 @dataclasses.dataclass(frozen=True)
 class AxisChain:
     """A :class:`Chain` reduced for :func:`axis_chain_forward` (plain floats)."""
