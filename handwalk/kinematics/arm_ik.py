@@ -309,17 +309,15 @@ def _jacobian(tip, frames):
     """The task-weighted geometric Jacobian as six rows of seven entries:
     rows 0–2 the joint axes, rows 3–5 axis × (p_TH − origin) / L."""
     tx, ty, tz = tip
-    J = ([], [], [], [], [], [])
+    axes, origins = frames
     inv_l = 1.0 / TASK_LENGTH
-    for (wx, wy, wz), (qx, qy, qz) in zip(*frames):
-        dx, dy, dz = (tx - qx) * inv_l, (ty - qy) * inv_l, (tz - qz) * inv_l
-        J[0].append(wx)
-        J[1].append(wy)
-        J[2].append(wz)
-        J[3].append(wy * dz - wz * dy)
-        J[4].append(wz * dx - wx * dz)
-        J[5].append(wx * dy - wy * dx)
-    return J
+    linear = [
+        ((wy * (tz - qz) - wz * (ty - qy)) * inv_l,
+         (wz * (tx - qx) - wx * (tz - qz)) * inv_l,
+         (wx * (ty - qy) - wy * (tx - qx)) * inv_l)
+        for (wx, wy, wz), (qx, qy, qz) in zip(axes, origins)
+    ]
+    return (*zip(*axes), *zip(*linear))
 
 
 def _damping(w: np.ndarray, p: ArmIkParams) -> np.ndarray:

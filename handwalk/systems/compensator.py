@@ -268,12 +268,12 @@ def _in_torso(R_WT, p_WT, hands, r0, p0):
     """X_TH = X_WT⁻¹ X_WH on plain floats: R_TH (nine, row-major) and p_TH
     (three, m) of the hand pose stored at hands[r0:r0 + 12]."""
     a00, a01, a02, a10, a11, a12, a20, a21, a22 = R_WT
-    h = hands[r0:r0 + 9]
+    h00, h01, h02, h10, h11, h12, h20, h21, h22 = hands[r0:r0 + 9]
     # R_TH = R_WTᵀ R_WH: row i of R_TH is column i of R_WT times R_WH.
     R_TH = [
-        a0 * h[j] + a1 * h[j + 3] + a2 * h[j + 6]
-        for a0, a1, a2 in ((a00, a10, a20), (a01, a11, a21), (a02, a12, a22))
-        for j in range(3)
+        a00 * h00 + a10 * h10 + a20 * h20, a00 * h01 + a10 * h11 + a20 * h21, a00 * h02 + a10 * h12 + a20 * h22,
+        a01 * h00 + a11 * h10 + a21 * h20, a01 * h01 + a11 * h11 + a21 * h21, a01 * h02 + a11 * h12 + a21 * h22,
+        a02 * h00 + a12 * h10 + a22 * h20, a02 * h01 + a12 * h11 + a22 * h21, a02 * h02 + a12 * h12 + a22 * h22,
     ]
     dx, dy, dz = hands[p0] - p_WT[0], hands[p0 + 1] - p_WT[1], hands[p0 + 2] - p_WT[2]
     p_TH = [a00 * dx + a10 * dy + a20 * dz, a01 * dx + a11 * dy + a21 * dz, a02 * dx + a12 * dy + a22 * dz]
