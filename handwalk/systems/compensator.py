@@ -149,7 +149,9 @@ class BalanceCompensator(LeafSystem):
         hands_in = self._hands.Eval(context)
         hand_target = discrete_state.get_mutable_value(self._hand_target)
         hands = hands_in.tolist()
-        if all(map(math.isfinite, hands)) and _rotations_valid(hands, self._hand_slot):
+        if primed and hands == hand_target.tolist():
+            pass  # the command held still: it was checked when it arrived
+        elif all(map(math.isfinite, hands)) and _rotations_valid(hands, self._hand_slot):
             hand_target[:] = hands_in
         elif primed:
             counters[REJECTED] += 1
