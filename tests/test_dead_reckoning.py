@@ -75,3 +75,6 @@ def test_support_switches_at_touchdown_with_hysteresis():
     assert support_after("l", (True, False), 300.0, 240.0, on, off) == ("r", (True, True), True)
     # Both feet coming down together from no contact is no step.
     assert support_after("l", (False, False), 300.0, 240.0, on, off) == ("l", (True, True), False)
+    # A foot landing again before it has swung (a bounce) is no step either,
+    # and the support stays where it is.
+    assert support_after("l", (True, False), 300.0, 240.0, on, off, swung=(True, False)) == ("l", both, False)

@@ -62,6 +62,7 @@ def test_updates_follow_the_dead_reckoning_functions_through_touchdowns():
         est.GetInputPort("joint_positions").FixValue(context, q)
         est.GetInputPort("imu_orientation").FixValue(context, wxyz)
         est.GetInputPort("foot_forces").FixValue(context, forces)
+        context.SetTime(0.2 * tick)  # ticks far apart: every lifted foot has swung (MIN_SWING_S)
         context.SetDiscreteState(est.EvalUniquePeriodicDiscreteUpdate(context))
         pose, new, footprints, contact = _reference_update(q, wxyz, forces, support, footprints, contact)
         switches += new != support
@@ -70,3 +71,29 @@ def test_updates_follow_the_dead_reckoning_functions_through_touchdowns():
         assert CODE_SIDE[int(est.GetOutputPort("support").Eval(context)[0])] == support
         np.testing.assert_allclose(est.GetOutputPort("footprints").Eval(context), footprints.reshape(6), atol=1e-12)
     assert switches > 10
+
+
+def test_a_landing_bounce_is_not_a_step():
+    """Standing on the left, the right foot leaves the ground and lands: a
+    swing of 0.3 s counts one touchdown; the same foot lifting for 30 ms
+    right after (a bounce) and landing again counts none."""
+    posture = initial_posture()
+    X = posture.X_WT
+    est = DeadReckoningEstimator(posture.footprints, pack_pose(X.rotation().matrix(), X.translation()))
+    context = est.CreateDefaultContext()
+    est.GetInputPort("joint_positions").FixValue(context, posture.joints)
+    est.GetInputPort("imu_orientation").FixValue(context, X.rotation().ToQuaternion().wxyz())
+    dt = 1e-3
+
+    def run(t0, t1, right_n):
+        est.GetInputPort("foot_forces").FixValue(context, [550.0 - right_n, right_n])
+        for tick in range(round(t0 / dt), round(t1 / dt)):
+            context.SetTime(tick * dt)
+            context.SetDiscreteState(est.EvalUniquePeriodicDiscreteUpdate(context))
+        return int(est.GetOutputPort("touchdowns").Eval(context)[0])
+
+    assert run(0.0, 0.1, 275.0) == 0  # double support
+    assert run(0.1, 0.4, 0.0) == 0  # the right foot swings for 0.3 s ...
+    assert run(0.4, 0.5, 275.0) == 1  # ... and lands: one step
+    assert run(0.5, 0.53, 0.0) == 1  # a 30 ms bounce ...
+    assert run(0.53, 0.6, 275.0) == 1  # ... and its landing: no step

@@ -58,6 +58,7 @@ def support_after(
     f_right: float,
     on_n: float,
     off_n: float,
+    swung: tuple[bool, bool] = (True, True),
 ) -> tuple[str, tuple[bool, bool], bool]:
     """The support foot after reading the foot normal forces (N).
 
@@ -67,7 +68,10 @@ def support_after(
     touchdown: the other foot coming into contact. It also switches when the
     support foot itself leaves the ground while the other stands (the first
     lift-off from double support). A foot landing while the support foot is
-    not down is not a touchdown.
+    not down is not a touchdown, and nor is a foot landing again before it
+    has swung: ``swung`` says, for each foot, whether it has been out of
+    contact long enough for its landing to be a step (a bounce on landing
+    lifts a foot for some tens of milliseconds; a swing lasts hundreds).
 
     ``in_contact``: (left, right) flags before this reading. Returns the new
     support, the new flags, and whether this reading is a touchdown.
@@ -83,7 +87,7 @@ def support_after(
     # A landing counts only while the support foot stands: a reading with
     # neither foot down (the force sensors before the first physics step, or
     # a jump) is no step.
-    touchdown = contact[other] and not in_contact[other] and in_contact[k]
+    touchdown = contact[other] and not in_contact[other] and in_contact[k] and swung[other]
     if touchdown or (contact[other] and not contact[k]):
         support = "r" if support == "l" else "l"
     return support, contact, touchdown

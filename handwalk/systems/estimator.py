@@ -6,6 +6,8 @@ normal forces. See :mod:`handwalk.kinematics.dead_reckoning` for the math.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -22,6 +24,9 @@ from handwalk.model import robot as robot_model
 #: A foot touches down above this normal force (N) and lifts off below the
 #: second; the wide gap keeps a landing's bounce from counting twice.
 TOUCHDOWN_N, LIFTOFF_N = 150.0, 10.0
+#: A foot must have been off the ground this long (s) for its landing to
+#: count as a step: a bounce is some tens of ms, a swing hundreds.
+MIN_SWING_S = 0.1
 SIDE_CODE = {"l": 0.0, "r": 1.0}
 CODE_SIDE = ("l", "r")
 
@@ -61,6 +66,7 @@ class DeadReckoningEstimator(LeafSystem):
         self._footprints = self.DeclareDiscreteState(BasicVector(fp))
         self._contact = self.DeclareDiscreteState(BasicVector([1.0, 1.0]))  # both feet down
         self._touchdowns = self.DeclareDiscreteState(1)
+        self._lifted_at = self.DeclareDiscreteState(BasicVector([-math.inf, -math.inf]))  # s, per foot
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
         self.DeclareStateOutputPort("torso_pose", self._pose)
         self.DeclareStateOutputPort("support", self._support)
@@ -80,9 +86,16 @@ class DeadReckoningEstimator(LeafSystem):
         old = int(support_value[0])
         left, right = contact_value.tolist()
         was = (left > 0.5, right > 0.5)
-        support, contact, touchdown = support_after(CODE_SIDE[old], was, f_left, f_right, self._on, self._off)
+        t = context.get_time()
+        lifted_value = discrete_state.get_mutable_value(self._lifted_at)
+        lifted = lifted_value.tolist()
+        swung = (t - lifted[0] >= MIN_SWING_S, t - lifted[1] >= MIN_SWING_S)
+        support, contact, touchdown = support_after(
+            CODE_SIDE[old], was, f_left, f_right, self._on, self._off, swung
+        )
         if contact != was:
             contact_value[:] = contact
+            lifted_value[:] = [t if w and not c else x for w, c, x in zip(was, contact, lifted)]
         if touchdown:
             discrete_state.get_mutable_value(self._touchdowns)[0] += 1.0
         # Both soles every tick: the support one places the torso, the other
