@@ -97,7 +97,7 @@ def scenario_timing(names=TIMING_SCENARIOS, repeats: int = TIMING_REPEATS) -> di
 
 
 #: CoM offsets (m, +x, every link) of the robustness sweep.
-SWEEP_COM_OFFSETS_M = (0.0, 0.04, 0.06, 0.065, 0.07, 0.075, 0.08, 0.09, 0.1)
+SWEEP_COM_OFFSETS_M = (0.0, 0.04, 0.06, 0.065, 0.068, 0.07, 0.072, 0.075, 0.08)
 
 
 def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:

@@ -152,7 +152,7 @@ def test_a_hard_push_topples_the_standing_robot_and_the_fall_is_detected():
     ("fixed_hand_model_error_no_feedback", True),
 ])
 def test_model_error_pair(name, falls):
-    """Sec. 4: with every link's CoM 6.5 cm off the controllers' model the
+    """Sec. 4: with every link's CoM 6.8 cm off the controllers' model the
     robot completes its 10 steps only with the sensor feedback on."""
     m = run_scenario(_scenario(name), out_dir=None, record=False).metrics
     assert m["fell"] is falls
