@@ -27,7 +27,8 @@ import time
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.common.value import Value
+from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
 from handwalk.kinematics.arm_ik import ArmIkParams, ArmRequest, EmergencyMode, arm_commands_tick, solve_arm_ik
 from handwalk.model import robot as robot_model
@@ -37,6 +38,7 @@ from handwalk.systems.compensator import REF, BalanceCompensator, CompensatorSet
 from handwalk.systems.estimator import DeadReckoningEstimator
 from handwalk.systems.hand_commands import ProfileHandCommand, circle_offset
 from handwalk.systems.hand_pose_vector import HAND_SLOT, pack_pose
+from handwalk.walking.reference import ConstantBalanceReference
 
 RADIUS_M, PERIOD_S = 0.05, 2.5
 
@@ -108,8 +110,9 @@ def _compensator_simulator():
     hands = builder.AddSystem(ProfileHandCommand(posture.hand_poses, ["r"], np.zeros(3), RADIUS_M, PERIOD_S))
     builder.Connect(hands.get_output_port(), comp.GetInputPort("desired_hand_poses"))
     zmp = ref[REF.zmp] + np.array([0.01, 0.0])
+    standing = builder.AddSystem(ConstantValueSource(Value[object](ConstantBalanceReference(ref))))
+    builder.Connect(standing.get_output_port(), comp.GetInputPort("reference"))
     fixed = {
-        "reference": ref,
         "joint_positions": posture.joints,
         "joint_velocities": np.zeros(robot_model.NUM_JOINTS),
         "torso_pose": pack_pose(X.rotation().matrix(), X.translation()),

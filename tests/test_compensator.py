@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydrake.common.value import Value
 from pydrake.systems.analysis import Simulator
 
 from handwalk.kinematics.arm_ik import EmergencyMode
@@ -13,6 +14,7 @@ from handwalk.scenarios.posture import initial_posture, standing_reference
 from handwalk.systems.compensator import REF, BalanceCompensator, CompensatorSettings, REJECTED
 from handwalk.systems.hand_pose_vector import HAND_SLOT, pack_pose
 from handwalk.walking.balance import ComplianceGains
+from handwalk.walking.reference import ConstantBalanceReference
 
 DT = 1e-3
 
@@ -36,7 +38,10 @@ class Rig:
         self.simulator = Simulator(self.system, self.context)
 
     def fix(self, name, value):
-        self.system.GetInputPort(name).FixValue(self.context, np.asarray(value, dtype=float))
+        if name == "reference":
+            self.system.GetInputPort(name).FixValue(self.context, Value[object](ConstantBalanceReference(value)))
+        else:
+            self.system.GetInputPort(name).FixValue(self.context, np.asarray(value, dtype=float))
 
     def advance(self, t):
         self.simulator.AdvanceTo(t)

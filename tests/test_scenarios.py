@@ -56,7 +56,7 @@ def test_ground_truth_reaches_the_controllers_only_through_the_sensors():
     for (dst, dst_port), (src, src_port) in built.diagram.connection_map().items():
         sources.setdefault(id(dst), []).append(src)
     controllers = [built.systems[k] for k in
-                   ("compensator", "estimator", "pattern_generator", "reference_sampler", "footsteps", "hand_command")]
+                   ("compensator", "estimator", "pattern_generator", "footsteps", "hand_command")]
     for controller in controllers:
         stack, seen = [controller], set()
         while stack:

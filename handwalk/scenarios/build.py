@@ -17,7 +17,8 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+from pydrake.common.value import Value
+from pydrake.systems.primitives import ConstantValueSource, LogVectorOutput
 
 from handwalk.kinematics.arm_ik import EmergencyMode
 from handwalk.model.plant import SimulatedRobot, add_simulated_robot, apply_mass_error, make_nominal_model
@@ -32,8 +33,8 @@ from handwalk.scenarios.posture import InitialPosture, initial_posture, standing
 from handwalk.systems.sensors import SensorNoise, add_sensors
 from handwalk.systems.disturbance import TorsoPush
 from handwalk.systems.pattern_generator import FootstepListSource, WalkingPatternGenerator
-from handwalk.systems.reference_sampler import ReferenceSampler
 from handwalk.walking.balance import ComplianceGains
+from handwalk.walking.reference import ConstantBalanceReference
 from handwalk.walking.gait import GaitParams, plan_steps, standing_footprint, walk_targets
 
 LOG_PERIOD_S = 1e-3
@@ -92,18 +93,21 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
     )
     walking_systems = {}
     if scenario.walking.enabled:
-        reference, walking_systems = _add_walking(builder, scenario, posture, hand_source)
+        generator, walking_systems = _add_walking(builder, scenario, posture, hand_source)
+        reference = generator.reference_output()
         # Start exactly on the generator's standing reference, which places
         # the torso so that the centre of mass is over the feet.
-        generator = walking_systems["pattern_generator"]
         start = generator.reference(generator.CreateDefaultContext()).sample(0.0)
         posture = dataclasses.replace(
             posture, X_WT=RigidTransform(RotationMatrix.MakeZRotation(start.yaw_T), start.p_WT),
             joints=np.array(start.q),
         )
     else:
-        reference = builder.AddSystem(ConstantVectorSource(standing_reference(posture)))
-        reference.set_name("standing_reference")
+        standing = builder.AddSystem(
+            ConstantValueSource(Value[object](ConstantBalanceReference(standing_reference(posture))))
+        )
+        standing.set_name("standing_reference")
+        reference = standing.get_output_port()
 
     estimator = builder.AddSystem(
         DeadReckoningEstimator(
@@ -133,7 +137,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
     builder.Connect(sensors.joint_positions, compensator.GetInputPort("joint_positions"))
     builder.Connect(sensors.joint_velocities, compensator.GetInputPort("joint_velocities"))
     builder.Connect(estimator.GetOutputPort("torso_pose"), compensator.GetInputPort("torso_pose"))
-    builder.Connect(reference.get_output_port(), compensator.GetInputPort("reference"))
+    builder.Connect(reference, compensator.GetInputPort("reference"))
     builder.Connect(hand_source.get_output_port(), compensator.GetInputPort("desired_hand_poses"))
     builder.Connect(
         compensator.GetOutputPort("desired_state"), plant.get_desired_state_input_port(robot.model)
@@ -190,7 +194,6 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
         posture=posture,
         systems={
             "hand_command": hand_source,
-            "reference": reference,
             "estimator": estimator,
             "compensator": compensator,
             "sensors": sensors,
@@ -204,8 +207,8 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
 
 
 def _add_walking(builder: DiagramBuilder, scenario: Scenario, posture: InitialPosture, hand_source):
-    """The footstep list, the pattern generator and its sampler; returns the
-    sampler (whose output is the compensator's reference) and the systems."""
+    """The footstep list and the pattern generator; returns the generator
+    (whose reference output is the compensator's reference) and the systems."""
     w = scenario.walking
     params = GaitParams(
         period=w.period_s,
@@ -225,11 +228,9 @@ def _add_walking(builder: DiagramBuilder, scenario: Scenario, posture: InitialPo
     generator = builder.AddSystem(
         WalkingPatternGenerator(left, right, posture.hand_poses, gait_params=params)
     )
-    sampler = builder.AddSystem(ReferenceSampler())
     builder.Connect(footsteps.get_output_port(), generator.step_plan_input())
     builder.Connect(hand_source.get_output_port(), generator.desired_hand_poses_input())
-    builder.Connect(generator.reference_output(), sampler.get_input_port())
-    return sampler, {"footsteps": footsteps, "pattern_generator": generator, "reference_sampler": sampler}
+    return generator, {"footsteps": footsteps, "pattern_generator": generator}
 
 
 def set_initial_conditions(built: BuiltScenario, root_context) -> None:

@@ -25,6 +25,7 @@ import math
 import time
 
 import numpy as np
+from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
@@ -69,7 +70,10 @@ _ARM_ZEROS = (0.0,) * 7
 class BalanceCompensator(LeafSystem):
     """Inputs
     ------
-    reference: :data:`REF` vector at the current time.
+    reference (abstract): what to track, an object whose
+        ``balance_sample(t)`` gives the :data:`REF` vector at time t: the
+        pattern generator's WalkingReference, or a ConstantBalanceReference
+        for standing. It is sampled here, at the tick's time.
     desired_hand_poses: 24-vector, both hands in world (hand_pose_vector).
     joint_positions, joint_velocities: encoders, 30 each, actuator order.
     torso_pose: dead-reckoned X_WT, 12-vector (R row-major, p).
@@ -100,7 +104,7 @@ class BalanceCompensator(LeafSystem):
         # evaluating them and hands the solve zeros instead.
         self._reads_encoders = EmergencyMode.LIMP in settings.emergency
 
-        self._ref = self.DeclareVectorInputPort("reference", REF.size)
+        self._ref = self.DeclareAbstractInputPort("reference", Value[object](None))
         self._hands = self.DeclareVectorInputPort("desired_hand_poses", HAND_COMMAND_SIZE)
         self._enc_q = self.DeclareVectorInputPort("joint_positions", n)
         self._enc_v = self.DeclareVectorInputPort("joint_velocities", n)
@@ -142,7 +146,7 @@ class BalanceCompensator(LeafSystem):
         primed = primed_value[0] > 0.0
         q = cmd[:n].tolist()  # last tick's command; updated below
         q_prev = q[:]
-        ref = self._ref.Eval(context).tolist()
+        ref = self._ref.Eval(context).balance_sample(context.get_time())
 
         # 1. The hand command, rejected at the port if it is not finite or
         #    its orientations are not rotations.

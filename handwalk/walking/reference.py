@@ -154,6 +154,30 @@ def pack_reference(p_WT, yaw_T, p_WFl, yaw_l, p_WFr, yaw_r, zmp_xy, support) -> 
     return v
 
 
+
+class ConstantBalanceReference:
+    """A reference that stands still: :meth:`balance_sample` gives the same
+    :class:`REF` vector at every time. What the compensator tracks while
+    the robot only stands (a :class:`WalkingReference` is the other kind:
+    both offer ``balance_sample(t)``)."""
+
+    def __init__(self, ref):
+        row = [float(x) for x in np.ravel(ref)]
+        if len(row) != REF.size or not all(map(math.isfinite, row)):
+            raise ValueError(f"a balance reference is {REF.size} finite numbers, got {len(row)}")
+        self._row = row
+
+    def balance_sample(self, t: float) -> list[float]:
+        """The :class:`REF` vector (a fresh list), whatever ``t`` (s)."""
+        return self._row[:]
+
+    # Immutable: copies are the object itself (Drake clones abstract values).
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
 def _balance_columns() -> list[int]:
     """Columns of the packed row that make a :class:`REF` vector, in order
     (the support code, which is not interpolated, excepted)."""
