@@ -63,10 +63,10 @@ Cost (``python examples/bench_control.py``, 2-core VM). A control tick of
 both arms, :func:`arm_commands_tick`, takes about 60 µs with warm caches
 (120-150 µs inside the running simulation), down from about 140 µs for
 :func:`solve_arm_ik` and :func:`arm_command` as first written. What it took:
-plain floats for everything on 3- and 7-vectors; LAPACK's dgesv for the 6×6
-solve, whose LU factors also give the determinant (numpy's det and solve
-cost 3 and 5 µs a call); a one-entry memo of the forward kinematics at the
-last solution, which is where the next tick starts (each tick then pays one
+plain floats for everything on 3- and 7-vectors; one LAPACK call (dgels)
+for the minimum-norm step, whose LQ factor also gives the manipulability
+(numpy's det and solve cost 3 and 5 µs a call); a one-entry memo of the
+forward kinematics at the last solution, which is where the next tick starts (each tick then pays one
 FK pass, not two); and no result dataclasses on the tick path. A plain-float
 6×6 Cholesky was measured twice as slow as dgesv, and solving both arms as
 one block-diagonal system saved nothing measurable.
@@ -82,6 +82,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
+from scipy.linalg.lapack import dgels as _dgels
 from scipy.linalg.lapack import dgesv as _dgesv
 
 from handwalk.kinematics import chain
@@ -409,22 +410,21 @@ def _damped_least_squares(J: list[list[float]], b: list[float], params: ArmIkPar
     """y = Jᵀ (J Jᵀ + λ² I)⁻¹ b and the manipulability w = √det(J Jᵀ), with
     λ² from :func:`_damping_one`, for J six rows of seven floats.
 
-    LAPACK's dgesv factors and solves in one call of about 1 µs, where numpy's
-    det and solve cost about 3 and 5 µs: the undamped system is solved first
-    and its LU factors give the determinant; only below the damping onset is
-    the damped system solved again.
+    Above the damping onset λ = 0 and y is the minimum-norm solution of
+    J y = b, which LAPACK's dgels finds in one call from an LQ factorization
+    of J; the factor's diagonal also gives w = |∏ Lᵢᵢ|. One LAPACK call is
+    what makes this cheap: numpy's det and solve cost about 3 and 5 µs each,
+    and every numpy call costs more with the caches cold, as they are between
+    simulation steps. Only below the onset is the damped system solved, by
+    dgesv on J Jᵀ + λ² I.
     """
+    L, y, info = _dgels(J, [*b, 0.0])
+    w = abs(math.prod(L.diagonal().tolist()))
+    if w >= params.damping_onset and info == 0:
+        return y.tolist(), w
     Jn = np.array(J)
-    A = np.dot(Jn, Jn.T)
-    lu, piv, y, info = _dgesv(A, b)
-    # det = ± the product of U's diagonal, the sign from the row swaps.
-    det = 1.0
-    for row, (u, swap) in enumerate(zip(lu.diagonal().tolist(), piv.tolist())):
-        det *= u if swap == row else -u
-    w = math.sqrt(max(det, 0.0))
-    if w < params.damping_onset or info != 0:  # else λ = 0 and A is safely positive definite
-        _, _, y, info = _dgesv(A + _damping_one(w, params) * _EYE6, b)
-    return np.dot(Jn.T, y).tolist(), w
+    _, _, z, info = _dgesv(np.dot(Jn, Jn.T) + _damping_one(w, params) * _EYE6, b)
+    return np.dot(Jn.T, z).tolist(), w
 
 
 def _solve_one(m: _ArmModel, side: str, Rd, pd, q: list[float], params: ArmIkParams) -> _Solve:
