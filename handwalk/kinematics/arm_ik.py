@@ -65,11 +65,13 @@ both arms, :func:`arm_commands_tick`, takes about 60 µs with warm caches
 :func:`solve_arm_ik` and :func:`arm_command` as first written. What it took:
 plain floats for everything on 3- and 7-vectors; one LAPACK call (dgels)
 for the minimum-norm step, whose LQ factor also gives the manipulability
-(numpy's det and solve cost 3 and 5 µs a call); a one-entry memo of the
-forward kinematics at the last solution, which is where the next tick starts (each tick then pays one
-FK pass, not two); and no result dataclasses on the tick path. A plain-float
-6×6 Cholesky was measured twice as slow as dgesv, and solving both arms as
-one block-diagonal system saved nothing measurable.
+(numpy's det and solve cost 3 and 5 µs a call); the arm's forward
+kinematics compiled to straight-line code (:func:`chain.compile_axis_chain`);
+a one-entry memo of the forward kinematics at the last solution, which is
+where the next tick starts (each tick then pays one FK pass, not two); and
+no result dataclasses on the tick path. A plain-float 6×6 Cholesky was
+measured twice as slow as dgesv, and solving both arms as one
+block-diagonal system saved nothing measurable.
 """
 
 from __future__ import annotations
