@@ -34,11 +34,11 @@ from handwalk.kinematics.arm_ik import ArmIkParams, ArmRequest, EmergencyMode, a
 from handwalk.model import robot as robot_model
 from handwalk.scenarios.posture import initial_posture, standing_reference
 from handwalk.systems import tick_timer
-from handwalk.systems.compensator import REF, BalanceCompensator, CompensatorSettings
+from handwalk.systems.compensator import BalanceCompensator, CompensatorSettings
 from handwalk.systems.estimator import DeadReckoningEstimator
 from handwalk.systems.hand_commands import ProfileHandCommand, circle_offset
 from handwalk.systems.hand_pose_vector import HAND_SLOT, pack_pose
-from handwalk.walking.reference import ConstantBalanceReference
+from handwalk.walking.reference import REF, ConstantBalanceReference
 
 RADIUS_M, PERIOD_S = 0.05, 2.5
 

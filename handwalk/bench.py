@@ -14,6 +14,7 @@ Speed lives here, never in the tests.
 
 from __future__ import annotations
 
+import math
 import platform
 import time
 from pathlib import Path
@@ -38,7 +39,7 @@ def _median_us(fn, repeats: int = 2000) -> dict:
     }
 
 
-def kinematics_timing() -> dict:
+def kinematics_timing(legs: bool = True) -> dict:
     """Cost of one leg IK and one warm-started arm IK, the work of a tick."""
     from handwalk.kinematics.arm_ik import solve_arm_ik
     from handwalk.kinematics.chain import arm_chain, leg_chain
@@ -50,10 +51,10 @@ def kinematics_timing() -> dict:
     q_arm = q[robot.ARM["r"]]
     R_TH, p_TH = arm_chain("r").forward(q_arm)
     p_target = p_TH + np.array([0.0, 0.001, 0.0])  # a 1 mm step, as per tick
-    return {
-        "leg_ik": _median_us(lambda: solve_leg_ik("r", R_TF, p_TF)),
-        "arm_ik_tick": _median_us(lambda: solve_arm_ik("r", R_TH, p_target, q_arm)),
-    }
+    out = {"arm_ik_tick": _median_us(lambda: solve_arm_ik("r", R_TH, p_target, q_arm))}
+    if legs:
+        out["leg_ik"] = _median_us(lambda: solve_leg_ik("r", R_TF, p_TF))
+    return out
 
 
 #: Timing runs per scenario. This 2-core VM's speed drifts by up to 1.5×
@@ -63,10 +64,16 @@ TIMING_REPEATS = 3
 _RUN_KEYS = ("realtime_factor", "compensator_tick_us", "wall_time_s")
 
 
+def arm_ik_reading_us() -> float:
+    """The machine's speed now, as the median cost (µs) of one warm
+    :func:`solve_arm_ik` call on a 1 mm step, over 2000 calls."""
+    return kinematics_timing(legs=False)["arm_ik_tick"]["median_us"]
+
+
 def scenario_timing(names=TIMING_SCENARIOS, repeats: int = TIMING_REPEATS) -> dict:
     """Real-time factor and compensator tick of full scenario runs (no
-    recording), ``repeats`` times each, in turns. Before every run the warm
-    arm IK tick is timed as a reading of the machine's speed at that moment
+    recording), ``repeats`` times each, in turns. Before every run
+    :func:`arm_ik_reading_us` reads the machine's speed at that moment
     (``machine_arm_ik_us``), so that slow runs can be told from slow code."""
     from handwalk.model.robot import diagrams_dir
     from handwalk.scenarios.run import run_scenario
@@ -77,7 +84,7 @@ def scenario_timing(names=TIMING_SCENARIOS, repeats: int = TIMING_REPEATS) -> di
     last: dict[str, dict] = {}
     for _ in range(repeats):
         for name in runs:
-            machine = kinematics_timing()["arm_ik_tick"]["median_us"]
+            machine = arm_ik_reading_us()
             m = run_scenario(load_scenario(paths[name]), out_dir=None, record=False).metrics
             runs[name].append({"machine_arm_ik_us": machine, **{k: m[k] for k in _RUN_KEYS}})
             last[name] = m
@@ -105,7 +112,8 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
     with every link's CoM moved forward by each offset, run with the
     compensator's feedback on and off. Reports, per offset and setting,
     whether the robot fell (and when), the hand error RMS and the smallest
-    ZMP margin; and the offset up to which each setting always survived."""
+    margin of the true CoP in the support polygon; and the offsets up to
+    which each setting always survived, and always walked cleanly."""
     import dataclasses
 
     from handwalk.model.robot import diagrams_dir
@@ -134,12 +142,13 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
             })
         key = "feedback" if feedback else "no_feedback"
         out[key] = rows
-        # The largest offset up to which every run survived: a lone survivor
-        # past a fall is luck, not margin.
-        falls = [r["com_offset_x_m"] for r in rows if r["fell"]]
-        out[f"{key}_survives_up_to_m"] = max(
-            (dx for dx in offsets_m if not falls or dx < min(falls)), default=None
-        )
+        # The largest offsets up to which every run survived, and every run
+        # was clean (no fall, exactly the planned steps): a lone survivor past
+        # a fall is luck, not margin.
+        for name, bad in (("survives", lambda r: r["fell"]),
+                          ("clean", lambda r: r["fell"] or r["steps"] != base.walking.num_steps)):
+            first_bad = min((r["com_offset_x_m"] for r in rows if bad(r)), default=math.inf)
+            out[f"{key}_{name}_up_to_m"] = max((dx for dx in offsets_m if dx < first_bad), default=None)
     return out
 
 

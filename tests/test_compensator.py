@@ -11,10 +11,10 @@ from handwalk.kinematics.arm_ik import EmergencyMode
 from handwalk.kinematics.chain import arm_chain, leg_chain
 from handwalk.model import robot as robot_model
 from handwalk.scenarios.posture import initial_posture, standing_reference
-from handwalk.systems.compensator import REF, BalanceCompensator, CompensatorSettings, REJECTED
+from handwalk.systems.compensator import BalanceCompensator, CompensatorSettings, REJECTED
 from handwalk.systems.hand_pose_vector import HAND_SLOT, pack_pose
 from handwalk.walking.balance import ComplianceGains
-from handwalk.walking.reference import ConstantBalanceReference
+from handwalk.walking.reference import REF, ConstantBalanceReference
 
 DT = 1e-3
 

@@ -58,8 +58,8 @@ def test_torso_pose_round_trips_through_the_support_footprint():
 
 
 def test_support_switches_at_touchdown_with_hysteresis():
-    """A foot counts as down above 150 N and up below 30 N; the support
-    moves to the other foot when it touches down, and only then."""
+    """With thresholds of 150 N (down) and 30 N (up), the support moves to
+    the other foot when it touches down, and only then."""
     on, off = 150.0, 30.0
     both = (True, True)
     # Double support with the load shared: no switch, however it shifts.

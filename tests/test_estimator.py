@@ -76,7 +76,8 @@ def test_updates_follow_the_dead_reckoning_functions_through_touchdowns():
 def test_a_landing_bounce_is_not_a_step():
     """Standing on the left, the right foot leaves the ground and lands: a
     swing of 0.3 s counts one touchdown; the same foot lifting for 30 ms
-    right after (a bounce) and landing again counts none."""
+    right after (a bounce) and landing again counts none; a swing of 0.12 s
+    counts again."""
     posture = initial_posture()
     X = posture.X_WT
     est = DeadReckoningEstimator(posture.footprints, pack_pose(X.rotation().matrix(), X.translation()))
@@ -97,3 +98,7 @@ def test_a_landing_bounce_is_not_a_step():
     assert run(0.4, 0.5, 275.0) == 1  # ... and lands: one step
     assert run(0.5, 0.53, 0.0) == 1  # a 30 ms bounce ...
     assert run(0.53, 0.6, 275.0) == 1  # ... and its landing: no step
+    # The support went to the left foot, which stood through the bounce.
+    assert CODE_SIDE[int(est.GetOutputPort("support").Eval(context)[0])] == "l"
+    assert run(0.6, 0.72, 0.0) == 1  # a swing just over MIN_SWING_S (0.1 s) ...
+    assert run(0.72, 0.8, 275.0) == 2  # ... is a step again

@@ -88,3 +88,25 @@ def test_feedforward_is_refreshed_every_ten_milliseconds():
     np.testing.assert_array_equal(diagram.GetOutputPort("feedforward_torque").Eval(context), first)
     simulator.AdvanceTo(REFRESH_PERIOD_S + 1e-3)
     assert np.abs(diagram.GetOutputPort("feedforward_torque").Eval(context) - first).max() > 0.1
+
+
+def test_a_limp_arm_loses_its_feedforward_at_the_next_sample():
+    """Gains switched to 'right arm limp' just after a sample: the right arm's
+    torque is still there before the next 10 ms sample and zero after it,
+    while the left arm keeps its own."""
+    diagram = make_gravity_feedforward(make_nominal_model())
+    context = diagram.CreateDefaultContext()
+    q = robot_model.nominal_joint_angles()
+    diagram.GetInputPort("desired_state").FixValue(context, np.concatenate([q, np.zeros(robot_model.NUM_JOINTS)]))
+    gains = diagram.GetInputPort("gains")
+    gains.FixValue(context, feedforward_gains())
+    simulator = Simulator(diagram, context)
+    simulator.AdvanceTo(1e-3)
+    gains.FixValue(context, feedforward_gains(limp_right=True))
+    simulator.AdvanceTo(REFRESH_PERIOD_S - 1e-3)
+    held = diagram.GetOutputPort("feedforward_torque").Eval(context).copy()
+    assert np.abs(held[robot_model.ARM["r"]]).max() > 1.0
+    simulator.AdvanceTo(REFRESH_PERIOD_S + 1e-3)
+    cut = diagram.GetOutputPort("feedforward_torque").Eval(context)
+    np.testing.assert_array_equal(cut[robot_model.ARM["r"]], 0.0)
+    np.testing.assert_array_equal(cut[robot_model.ARM["l"]], held[robot_model.ARM["l"]])

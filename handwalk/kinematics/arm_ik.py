@@ -61,7 +61,7 @@ command: RELEASE holds the arm (for a hand in the air), LIMP cuts its power
 
 Cost (``python examples/bench_control.py``, 2-core VM). A control tick of
 both arms, :func:`arm_commands_tick`, takes about 60 µs with warm caches
-(120-150 µs inside the running simulation), down from about 140 µs for
+(about 95 µs inside the running simulation), down from about 140 µs for
 :func:`solve_arm_ik` and :func:`arm_command` as first written. What it took:
 plain floats for everything on 3- and 7-vectors; one LAPACK call (dgels)
 for the minimum-norm step, whose LQ factor also gives the manipulability
@@ -70,8 +70,8 @@ kinematics compiled to straight-line code (:func:`chain.compile_axis_chain`);
 a one-entry memo of the forward kinematics at the last solution, which is
 where the next tick starts (each tick then pays one FK pass, not two); and
 no result dataclasses on the tick path. A plain-float 6×6 Cholesky was
-measured twice as slow as dgesv, and solving both arms as one
-block-diagonal system saved nothing measurable.
+measured several times slower than the LAPACK call, and solving both arms
+as one block-diagonal system saved nothing measurable.
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ from handwalk.model.plant import SimulatedRobot, add_simulated_robot, apply_mass
 from handwalk.scenarios.schema import Scenario
 from handwalk.systems.compensator import BalanceCompensator, CompensatorSettings
 from handwalk.systems.contact_monitor import ContactMonitor
-from handwalk.systems.estimator import DeadReckoningEstimator
+from handwalk.systems.estimator import MIN_SWING_S, DeadReckoningEstimator
 from handwalk.systems.gravity_feedforward import make_gravity_feedforward
 from handwalk.systems.hand_commands import ProfileHandCommand
 from handwalk.systems.hand_pose_vector import pack_pose
@@ -109,10 +109,13 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None) -> BuiltS
         standing.set_name("standing_reference")
         reference = standing.get_output_port()
 
+    gait = scenario.walking
     estimator = builder.AddSystem(
         DeadReckoningEstimator(
             initial_footprints=posture.footprints,
             initial_torso_pose=pack_pose(posture.X_WT.rotation().matrix(), posture.X_WT.translation()),
+            # A landing is a step if the foot was up for half a single support.
+            min_swing_s=min(MIN_SWING_S, 0.5 * gait.period_s * (1.0 - gait.double_support_ratio)),
         )
     )
     c = scenario.compensator

@@ -86,7 +86,11 @@ class BalanceCompensator(LeafSystem):
         (:mod:`handwalk.systems.gravity_feedforward`): 1 on the arms, neck and
         grippers, 0 on the legs and on a limp arm, whose power is cut.
     torso_offset: the compliance offset Δp (x, y), world (m).
-    arm_status: ArmStatus code of the left and right arm.
+    counters: rejected hand commands, emergencies of the left and right arm,
+        and each arm's ArmStatus code (slots REJECTED, EMERGENCIES_L/R,
+        STATUS_L/R).
+    tick_histogram: counts of this system's tick durations
+        (:mod:`handwalk.systems.tick_timer` bins).
     """
 
     def __init__(self, settings: CompensatorSettings, initial_joints: np.ndarray | None = None):
@@ -146,7 +150,13 @@ class BalanceCompensator(LeafSystem):
         primed = primed_value[0] > 0.0
         q = cmd[:n].tolist()  # last tick's command; updated below
         q_prev = q[:]
-        ref = self._ref.Eval(context).balance_sample(context.get_time())
+        try:
+            ref = self._ref.Eval(context).balance_sample(context.get_time())
+        except AttributeError:
+            raise TypeError(
+                "the compensator's reference input must carry a WalkingReference or a "
+                f"ConstantBalanceReference, got {type(self._ref.Eval(context)).__name__}"
+            ) from None
 
         # 1. The hand command, rejected at the port if it is not finite or
         #    its orientations are not rotations.

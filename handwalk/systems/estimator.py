@@ -22,10 +22,11 @@ from handwalk.kinematics.dead_reckoning import (
 from handwalk.model import robot as robot_model
 
 #: A foot touches down above this normal force (N) and lifts off below the
-#: second; the wide gap keeps a landing's bounce from counting twice.
+#: second; the gap keeps a foot sharing the load from flickering.
 TOUCHDOWN_N, LIFTOFF_N = 150.0, 10.0
-#: A foot must have been off the ground this long (s) for its landing to
-#: count as a step: a bounce is some tens of ms, a swing hundreds.
+#: By default a foot must have been off the ground this long (s) for its
+#: landing to count as a step: a landing's bounce lifts it for some tens of
+#: ms, a swing for hundreds. A fast gait passes a shorter one.
 MIN_SWING_S = 0.1
 SIDE_CODE = {"l": 0.0, "r": 1.0}
 CODE_SIDE = ("l", "r")
@@ -50,6 +51,7 @@ class DeadReckoningEstimator(LeafSystem):
         initial_support: str = "l",
         touchdown_force_n: float = TOUCHDOWN_N,
         liftoff_force_n: float = LIFTOFF_N,
+        min_swing_s: float = MIN_SWING_S,
     ):
         super().__init__()
         self.set_name("estimator")
@@ -57,6 +59,9 @@ class DeadReckoningEstimator(LeafSystem):
         self._leg_l, self._leg_r = (robot_model.as_slice(robot_model.LEG[side]) for side in CODE_SIDE)
         self._on = float(touchdown_force_n)
         self._off = float(liftoff_force_n)
+        if not min_swing_s >= 0.0:
+            raise ValueError(f"min_swing_s must be >= 0 s, got {min_swing_s!r}")
+        self._min_swing = float(min_swing_s)
         self._q = self.DeclareVectorInputPort("joint_positions", n)
         self._imu = self.DeclareVectorInputPort("imu_orientation", 4)
         self._forces = self.DeclareVectorInputPort("foot_forces", 2)
@@ -89,7 +94,7 @@ class DeadReckoningEstimator(LeafSystem):
         t = context.get_time()
         lifted_value = discrete_state.get_mutable_value(self._lifted_at)
         lifted = lifted_value.tolist()
-        swung = (t - lifted[0] >= MIN_SWING_S, t - lifted[1] >= MIN_SWING_S)
+        swung = (t - lifted[0] >= self._min_swing, t - lifted[1] >= self._min_swing)
         support, contact, touchdown = support_after(
             CODE_SIDE[old], was, f_left, f_right, self._on, self._off, swung
         )

@@ -21,8 +21,10 @@ standing on nothing gives the right answer for them.
 The posture changes slowly next to the 1 ms tick, and the gravity torque
 costs about 50 µs to compute, so the torque and the gains are sampled and
 held every ``REFRESH_PERIOD_S`` (10 ms): the torque is recomputed at 100 Hz,
-and a limp arm loses its feed-forward within 10 ms of the power cut. Until
-the first sample (the first 1 ms) the feed-forward is zero.
+and a limp arm loses its feed-forward at the next sample, up to 10 ms and
+one tick after the power cut (a relay's time; the servo's own PD torque
+vanishes at once). Until the first sample (the first 1 ms) the
+feed-forward is zero.
 
 The torque itself comes from Drake's C++ blocks (MatrixGain, Adder,
 InverseDynamics in gravity mode); only the gate g ⊙ u, for which pydrake

@@ -98,7 +98,6 @@ def _hand_positions(v: np.ndarray) -> np.ndarray:
     return np.asarray(v, dtype=float)[_HAND_POSITIONS]
 
 
-
 @dataclasses.dataclass(frozen=True)
 class GeneratorMemory:
     """The generator's abstract state, in one value so that Drake clones one
@@ -190,15 +189,15 @@ class WalkingPatternGenerator(LeafSystem):
         # Every tick: filter the hand velocity, on plain floats (numpy on
         # 6-vectors costs more than the arithmetic); then act only on a new plan.
         hands_now = self._hands_port.Eval(context)
-        memory_value = state.get_mutable_discrete_state(self._hand_memory).get_mutable_value()
-        memory = memory_value.tolist()
+        filter_value = state.get_mutable_discrete_state(self._hand_memory).get_mutable_value()
+        last = filter_value.tolist()  # last positions (6), filtered velocity (6)
         p_now = hands_now[_HAND_POSITIONS].tolist()
         if all(map(math.isfinite, p_now)):
             alpha, h = self._filter_alpha, self._check_period
-            v_est = [v + alpha * ((p - p_last) / h - v) for p, p_last, v in zip(p_now, memory[:6], memory[6:])]
-            memory_value[:] = p_now + v_est
+            v_est = [v + alpha * ((p - p_last) / h - v) for p, p_last, v in zip(p_now, last[:6], last[6:])]
+            filter_value[:] = p_now + v_est
         else:
-            v_est = memory[6:]
+            v_est = last[6:]
         plan = self._plan_port.Eval(context) if self._plan_port.HasValue(context) else None
         memory = context.get_abstract_state(self._memory_index).get_value()
         if plan is None or plan is memory.plan or plan == memory.plan:

@@ -30,10 +30,13 @@ closed loop (``handwalk bench --only robustness`` and push runs): the law is
 meant for model error, which is slow, and a fast loop hurts. With M = 10 h
 (a 4.5 s natural period) the lateral offset fed energy into the gait's sway
 after a 12 N·s push until the robot fell sideways, where the same robot
-without feedback recovered; M = 30 h (8 s) does not, and it still cancels a
-6.5–7.5 cm CoM error that topples the open-loop robot. The IMU lean term is
-kept small (k_tilt = 0.1): the torso's lean swings with the gait, and at
-k_tilt ≥ 0.2 it brought the same falls back.
+without feedback recovered; M = 30 h (8 s) does not, and with it the robot
+walks cleanly with every link's CoM up to 7.0 cm forward, where the open
+loop is clean only up to 6.0 cm and beyond falls or stumbles. (The 5 cm
+bound then limits the correction: statically Δp = −g e / (g + K).) The IMU
+lean term is kept small (k_tilt = 0.1): the torso's lean swings with the
+gait, and at k_tilt = 0.2 and 0.5 (runs with an 8 cm bound) a 20 N·s push
+and a 7.5 cm CoM error toppled the robot, which k_tilt = 0.1 survived.
 """
 
 from __future__ import annotations

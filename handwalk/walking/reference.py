@@ -5,9 +5,11 @@ A :class:`WalkingReference` is immutable: its arrays are read-only and it
 copies as itself, which makes it safe (and free) to keep in Drake abstract
 state, where Drake clones state values on every event. It is sampled every
 ``dt`` seconds (5 ms) from ``t0`` and interpolated linearly in between by
-:meth:`WalkingReference.sample`, which the 1 kHz compensator calls every tick:
-all continuous channels are packed into one ``(N, D)`` array at construction,
-so a sample is one blend of two rows (a few µs).
+:meth:`WalkingReference.sample` (every channel, as arrays) and by
+:meth:`WalkingReference.balance_sample` (the 15 entries of :class:`REF`, as
+floats), which the 1 kHz compensator calls every tick. All continuous
+channels are packed into one ``(N, D)`` array at construction, so a sample is
+one blend of two rows.
 
 Frames (monogram notation): W world, T torso, F a sole frame
 ``{side}_sole``, H a hand's tool centre point ``{side}_hand_tcp``. Arrays
@@ -163,8 +165,10 @@ class ConstantBalanceReference:
 
     def __init__(self, ref):
         row = [float(x) for x in np.ravel(ref)]
-        if len(row) != REF.size or not all(map(math.isfinite, row)):
-            raise ValueError(f"a balance reference is {REF.size} finite numbers, got {len(row)}")
+        if len(row) != REF.size:
+            raise ValueError(f"a balance reference is {REF.size} numbers, got {len(row)}")
+        if not all(map(math.isfinite, row)):
+            raise ValueError("a balance reference must be finite")
         self._row = row
 
     def balance_sample(self, t: float) -> list[float]:
