@@ -7,7 +7,8 @@ Three parts, each written into one ``bench.json``:
 - ``timing``: per-call costs of the 1 kHz kinematics, and the real-time
   factor and compensator tick cost of full scenario runs on this machine;
 - ``robustness``: the model-error experiment (Sec. 4) swept over the size of
-  the CoM error, with the compensator's feedback on and off.
+  the CoM error, and pushes on the torso while stepping, each with the
+  compensator's feedback on and off.
 
 Speed lives here, never in the tests.
 """
@@ -152,6 +153,45 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
     return out
 
 
+#: Pushes of the push sweep: world x force (N) on the torso for 0.1 s at
+#: 2 s, i.e. impulses of ±12 to 30 N·s, during fixed_hand's stepping.
+SWEEP_PUSH_FORCES_N = (120.0, 200.0, 250.0, 300.0, -150.0, -250.0)
+
+
+def push_sweep(forces_n=SWEEP_PUSH_FORCES_N) -> dict:
+    """``fixed_hand`` (shortened to 6 s) pushed forward or backward at the
+    torso for 0.1 s at t = 2 s, with the compensator's feedback on and off:
+    per push, whether the robot fell (and when) and the hand error RMS."""
+    import dataclasses
+
+    from handwalk.model.robot import diagrams_dir
+    from handwalk.scenarios.run import run_scenario
+    from handwalk.scenarios.schema import PushConfig, load_scenario, validate
+
+    base = load_scenario(diagrams_dir() / "fixed_hand.yaml")
+    out: dict = {"scenario": base.name, "push_time_s": 2.0, "push_duration_s": 0.1}
+    for feedback in (True, False):
+        rows = []
+        for f in forces_n:
+            scenario = dataclasses.replace(
+                base,
+                duration_s=6.0,
+                push=PushConfig(time_s=2.0, duration_s=0.1, force_n=[f, 0.0, 0.0]),
+                compensator=dataclasses.replace(base.compensator, feedback=feedback),
+            )
+            validate(scenario)
+            m = run_scenario(scenario, out_dir=None, record=False).metrics
+            rows.append({
+                "force_x_n": f,
+                "impulse_n_s": round(f * 0.1, 2),
+                "fell": m["fell"],
+                **({"fall_time_s": m["fall_time_s"]} if "fall_time_s" in m else {}),
+                "hand_error_rms_mm": round(m["hand_error_mm"]["right"]["rms"], 3),
+            })
+        out["feedback" if feedback else "no_feedback"] = rows
+    return out
+
+
 def run_bench(out_dir: Path, only: str | None = None, repeats: int = TIMING_REPEATS) -> dict:
     """Runs the benchmarks (all, or ``only`` one part) and writes bench.json."""
     result: dict = {
@@ -164,6 +204,6 @@ def run_bench(out_dir: Path, only: str | None = None, repeats: int = TIMING_REPE
     if only in (None, "timing"):
         result["timing"] = {"kinematics": kinematics_timing(), "scenarios": scenario_timing(repeats=repeats)}
     if only in (None, "robustness"):
-        result["robustness"] = robustness_sweep()
+        result["robustness"] = {**robustness_sweep(), "pushes": push_sweep()}
     write_json(Path(out_dir) / "bench.json", result)
     return result

@@ -119,9 +119,9 @@ def test_margin_of_a_cop_at_a_sole_centre_is_half_its_width():
         (np.zeros(MONITOR_SIZE), R, p),
     ]
     contact = np.stack([r[0] for r in rows])
-    R_WF = np.stack([r[1] for r in rows])
-    p_WF = np.stack([r[2] for r in rows])
-    cop, margin = M.cop_and_support_margin(contact, R_WF, p_WF)
+    R_WL = np.stack([r[1] for r in rows])
+    p_WL = np.stack([r[2] for r in rows])
+    cop, margin = M.cop_and_support_margin(contact, R_WL, p_WL)
     half_width = spec.FOOT_WIDTH / 2
     assert spec.FOOT_WIDTH < spec.FOOT_LENGTH
     np.testing.assert_allclose(cop[0], centre[0, :2])

@@ -18,7 +18,7 @@ from handwalk.systems.contact_monitor import (
     FOOT_SUPPORT_N,
     LOAD_THRESHOLD_N,
     NONFOOT_COLUMN,
-    SOLE_CORNERS_F,
+    SOLE_CORNERS_L,
 )
 from handwalk.systems.hand_pose_vector import HAND_SLOT
 from handwalk.walking.support_polygon import convex_hull, signed_distance_inside
@@ -83,12 +83,12 @@ def nonfoot_contact(contact: np.ndarray) -> np.ndarray:
 
 
 def cop_and_support_margin(
-    contact: np.ndarray, R_WF: np.ndarray, p_WF: np.ndarray
+    contact: np.ndarray, R_WL: np.ndarray, p_WL: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Ground-truth centre of pressure and its margin inside the support polygon.
 
-    ``contact``: the contact monitor's log ``(N, MONITOR_SIZE)``. ``R_WF``
-    ``(N, 2, 3, 3)`` and ``p_WF`` ``(N, 2, 3)``: the true poses of the left and
+    ``contact``: the contact monitor's log ``(N, MONITOR_SIZE)``. ``R_WL``
+    ``(N, 2, 3, 3)`` and ``p_WL`` ``(N, 2, 3)``: the true poses of the left and
     right foot links at the same sample times.
 
     Returns p_WCoP.xy ``(N, 2)`` (m, world), NaN where the feet carry no load,
@@ -106,7 +106,7 @@ def cop_and_support_margin(
     cop = np.full((len(contact), 2), np.nan)
     cop[has_cop] = moment[has_cop] / fz[has_cop, None]
     loaded = np.column_stack([f[:, 0] > FOOT_SUPPORT_N for f in feet])  # (N, 2)
-    corners_W = sole_corners_W(R_WF, p_WF)  # (N, 2, 4, 2)
+    corners_W = sole_corners_W(R_WL, p_WL)  # (N, 2, 4, 2)
     margin = np.full(len(contact), np.nan)
     for n in np.nonzero(has_cop & loaded.any(axis=1))[0]:
         hull = convex_hull(corners_W[n][loaded[n]].reshape(-1, 2))
@@ -114,10 +114,10 @@ def cop_and_support_margin(
     return cop, margin
 
 
-def sole_corners_W(R_WF: np.ndarray, p_WF: np.ndarray) -> np.ndarray:
+def sole_corners_W(R_WL: np.ndarray, p_WL: np.ndarray) -> np.ndarray:
     """The xy of the sole rectangle's corners in world ``(..., 4, 2)`` (m),
-    for foot link poses ``R_WF`` ``(..., 3, 3)`` and ``p_WF`` ``(..., 3)``."""
-    p_WC = np.einsum("...ij,kj->...ki", R_WF, SOLE_CORNERS_F) + p_WF[..., None, :]
+    for foot link poses ``R_WL`` ``(..., 3, 3)`` and ``p_WL`` ``(..., 3)``."""
+    p_WC = np.einsum("...ij,kj->...ki", R_WL, SOLE_CORNERS_L) + p_WL[..., None, :]
     return p_WC[..., :2]
 
 

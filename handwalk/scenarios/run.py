@@ -70,8 +70,8 @@ def collect_series(built: BuiltScenario, context) -> dict:
     _, enc = _log(built, context, "encoders")
     t_c, contact = _log(built, context, "contact")
     # The contact log is sampled at 100 Hz on the 1 kHz state log's grid.
-    R_WF, p_WF = _foot_poses(built, context, q[M.matching_samples(t, t_c)])
-    cop, margin = M.cop_and_support_margin(contact, R_WF, p_WF)
+    R_WL, p_WL = _foot_poses(built, context, q[M.matching_samples(t, t_c)])
+    cop, margin = M.cop_and_support_margin(contact, R_WL, p_WL)
     _, support = _log(built, context, "support")
     _, offset = _log(built, context, "torso_offset")
     n = min(len(t), len(hand_cmd), len(torso_est), len(enc))
@@ -97,22 +97,22 @@ def collect_series(built: BuiltScenario, context) -> dict:
 
 
 def _foot_poses(built: BuiltScenario, context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """True poses of the left and right foot links, R_WF ``(N, 2, 3, 3)`` and
-    p_WF ``(N, 2, 3)`` (m, world), for the simulated plant's positions ``q``
+    """True poses of the left and right foot links, R_WL ``(N, 2, 3, 3)`` and
+    p_WL ``(N, 2, 3)`` (m, world), for the simulated plant's positions ``q``
     ``(N, nq)``: Drake's forward kinematics on a scratch copy of its context."""
     plant = built.robot.plant
     scratch = plant.CreateDefaultContext()
     scratch.SetTimeStateAndParametersFrom(plant.GetMyContextFromRoot(context))
     feet = [plant.GetBodyByName(f"{s}_foot", built.robot.model) for s in "lr"]
-    R_WF = np.empty((len(q), 2, 3, 3))
-    p_WF = np.empty((len(q), 2, 3))
+    R_WL = np.empty((len(q), 2, 3, 3))
+    p_WL = np.empty((len(q), 2, 3))
     for n, q_n in enumerate(q):
         plant.SetPositions(scratch, q_n)
         for k, foot in enumerate(feet):
-            X_WF = plant.EvalBodyPoseInWorld(scratch, foot)
-            R_WF[n, k] = X_WF.rotation().matrix()
-            p_WF[n, k] = X_WF.translation()
-    return R_WF, p_WF
+            X_WL = plant.EvalBodyPoseInWorld(scratch, foot)
+            R_WL[n, k] = X_WL.rotation().matrix()
+            p_WL[n, k] = X_WL.translation()
+    return R_WL, p_WL
 
 
 def _fall_time(series: dict, fall_index) -> float:

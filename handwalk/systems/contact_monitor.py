@@ -20,8 +20,8 @@ from handwalk.model import spec
 LOAD_THRESHOLD_N = 1.0
 #: A foot whose contacts carry less than this (N) is not part of the support.
 FOOT_SUPPORT_N = 10.0
-#: Corners of the sole rectangle in the foot link frame (m), p_FCₖ.
-SOLE_CORNERS_F = np.array(
+#: Corners of the sole rectangle in the foot link frame L (``{side}_foot``; m), p_LCₖ.
+SOLE_CORNERS_L = np.array(
     [
         [spec.FOOT_FORWARD + sx * spec.FOOT_LENGTH / 2, sy * spec.FOOT_WIDTH / 2, -spec.FT_TO_SOLE]
         for sx in (1.0, -1.0)
