@@ -28,13 +28,14 @@ from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT, unpa
 from handwalk.walking import fast_method as fm
 from handwalk.walking.gait import SIDES, StepPlan
 from handwalk.walking.reference import WalkingReference
+from handwalk.util.immutable import CopiesAsItself
 
 #: Rate at which the generator looks for a new plan (s): the control period.
 CHECK_PERIOD_S = CONTROL_PERIOD_S
 
 
 @dataclasses.dataclass(frozen=True)
-class GenerationLog:
+class GenerationLog(CopiesAsItself):
     """Every generation so far: wall time (ms), start time of its window (s),
     corrections applied, final largest ZMP error in the window (m); and
     failures (message per failed plan). Immutable, so it copies as itself."""
@@ -45,12 +46,6 @@ class GenerationLog:
     zmp_error_max: tuple[float, ...] = ()
     arm_ik_ok: tuple[bool, ...] = ()
     failures: tuple[str, ...] = ()
-
-    def __copy__(self):
-        return self
-
-    def __deepcopy__(self, memo):
-        return self
 
     @property
     def count(self) -> int:
@@ -99,7 +94,7 @@ def _hand_positions(v: np.ndarray) -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True)
-class GeneratorMemory:
+class GeneratorMemory(CopiesAsItself):
     """The generator's abstract state, in one value so that Drake clones one
     object, not three, on every tick's update: the current reference, the
     last plan acted on (None before the first) and the generation log.
@@ -108,12 +103,6 @@ class GeneratorMemory:
     reference: WalkingReference
     plan: StepPlan | None
     log: GenerationLog
-
-    def __copy__(self):
-        return self
-
-    def __deepcopy__(self, memo):
-        return self
 
 
 class WalkingPatternGenerator(LeafSystem):

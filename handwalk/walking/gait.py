@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from handwalk.model import robot, spec
+from handwalk.util.immutable import CopiesAsItself
 
 SIDES = spec.SIDES  # ("l", "r")
 
@@ -145,7 +146,7 @@ def standing_footprint(side: str, x: float, y: float, yaw: float, t: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
-class StepPlan:
+class StepPlan(CopiesAsItself):
     """The upcoming steps, as the walking pattern generator receives them.
 
     t_start: when steps[0]'s double support begins (s); the feet stand at
@@ -182,14 +183,6 @@ class StepPlan:
             if f.t_touchdown <= f.t_lift:
                 raise ValueError(f"steps[{k}] has no swing time ({f.t_lift} to {f.t_touchdown})")
             last = f.t_touchdown
-
-    # Immutable: copies are the object itself (Drake clones abstract state
-    # and input values with deepcopy).
-    def __copy__(self):
-        return self
-
-    def __deepcopy__(self, memo):
-        return self
 
     def foot(self, side: str) -> Footprint:
         _check_side(side)

@@ -27,6 +27,7 @@ import numpy as np
 from handwalk.kinematics.rotations import quaternion_to_matrix, rot_z
 from handwalk.model import robot
 from handwalk.walking.gait import Phase
+from handwalk.util.immutable import CopiesAsItself
 
 NUM_JOINTS = robot.NUM_JOINTS
 
@@ -157,7 +158,7 @@ def pack_reference(p_WT, yaw_T, p_WFl, yaw_l, p_WFr, yaw_r, zmp_xy, support) -> 
 
 
 
-class ConstantBalanceReference:
+class ConstantBalanceReference(CopiesAsItself):
     """A reference that stands still: :meth:`balance_sample` gives the same
     :class:`REF` vector at every time. What the compensator tracks while
     the robot only stands (a :class:`WalkingReference` is the other kind:
@@ -174,13 +175,6 @@ class ConstantBalanceReference:
     def balance_sample(self, t: float) -> list[float]:
         """The :class:`REF` vector (a fresh list), whatever ``t`` (s)."""
         return self._row[:]
-
-    # Immutable: copies are the object itself (Drake clones abstract values).
-    def __copy__(self):
-        return self
-
-    def __deepcopy__(self, memo):
-        return self
 
 def _balance_columns() -> list[int]:
     """Columns of the packed row that make a :class:`REF` vector, in order
@@ -202,7 +196,7 @@ def _frozen(a, shape=None) -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class WalkingReference:
+class WalkingReference(CopiesAsItself):
     """A whole-body reference trajectory on a uniform time grid.
 
     Samples k = 0..N−1 at times t0 + k·dt (s). Per sample:
@@ -294,14 +288,6 @@ class WalkingReference:
         object.__setattr__(self, "_phase_list", pt.tolist())
         object.__setattr__(self, "_phase_values_list", [Phase(int(v)) for v in pv])
         object.__setattr__(self, "_phase_steps_list", ps.tolist())
-
-    # Immutable: copies are the object itself (Drake clones abstract state
-    # with deepcopy on every event).
-    def __copy__(self):
-        return self
-
-    def __deepcopy__(self, memo):
-        return self
 
     @property
     def num_samples(self) -> int:
