@@ -150,12 +150,15 @@ class BalanceCompensator(LeafSystem):
         primed = primed_value[0] > 0.0
         q = cmd[:n].tolist()  # last tick's command; updated below
         q_prev = q[:]
+        reference = self._ref.Eval(context)
         try:
-            ref = self._ref.Eval(context).balance_sample(context.get_time())
+            ref = reference.balance_sample(context.get_time())
         except AttributeError:
+            if hasattr(reference, "balance_sample"):
+                raise  # a fault inside the sampler, not a wrong type
             raise TypeError(
                 "the compensator's reference input must carry a WalkingReference or a "
-                f"ConstantBalanceReference, got {type(self._ref.Eval(context)).__name__}"
+                f"ConstantBalanceReference, got {type(reference).__name__}"
             ) from None
 
         # 1. The hand command, rejected at the port if it is not finite or
@@ -224,6 +227,7 @@ class BalanceCompensator(LeafSystem):
         if self._reads_encoders:
             q_meas = self._enc_q.Eval(context).tolist()
             v_meas = self._enc_v.Eval(context).tolist()
+        previous_status = counters[STATUS_L:STATUS_R + 1].tolist()
         requests = []
         for k, side in enumerate(SIDES):
             R_TH, p_TH = _in_torso(R_WT_est, p_WT_est, hands, *self._hand_slot[k])
@@ -232,9 +236,8 @@ class BalanceCompensator(LeafSystem):
                 side, s.emergency[k], R_TH, p_TH, q_prev[cols],
                 q_meas[cols] if self._reads_encoders else _ARM_ZEROS,
                 v_meas[cols] if self._reads_encoders else _ARM_ZEROS,
-                _ARM_STATUS[int(counters[STATUS_L + k])],
+                _ARM_STATUS[int(previous_status[k])],
             ))
-        previous_status = counters[STATUS_L:STATUS_R + 1].tolist()
         arm_status = [0.0, 0.0]
         for k, (side, arm) in enumerate(zip(SIDES, arm_commands_tick(requests, dt, s.arm_ik))):
             if arm.engaged:
