@@ -104,6 +104,28 @@ def scenario_timing(names=TIMING_SCENARIOS, repeats: int = TIMING_REPEATS) -> di
     return out
 
 
+def _closed_loop_outcome(scenario, feedback: bool) -> dict:
+    """Runs ``scenario`` (no recording) with the compensator's feedback on or
+    off and returns what the robustness sweeps report of it: whether the
+    robot fell (and when), the steps, the right hand's error RMS (mm) and the
+    smallest margin of the true CoP in the support polygon (mm)."""
+    import dataclasses
+
+    from handwalk.scenarios.run import run_scenario
+    from handwalk.scenarios.schema import validate
+
+    scenario = dataclasses.replace(scenario, compensator=dataclasses.replace(scenario.compensator, feedback=feedback))
+    validate(scenario)
+    m = run_scenario(scenario, out_dir=None, record=False).metrics
+    return {
+        "fell": m["fell"],
+        **({"fall_time_s": m["fall_time_s"]} if "fall_time_s" in m else {}),
+        "steps": m["steps"],
+        "hand_error_rms_mm": round(m["hand_error_mm"]["right"]["rms"], 3),
+        **({"zmp_margin_mm_min": m["zmp_margin_mm_min"]} if "zmp_margin_mm_min" in m else {}),
+    }
+
+
 #: CoM offsets (m, +x, every link) of the robustness sweep.
 SWEEP_COM_OFFSETS_M = (0.0, 0.04, 0.06, 0.065, 0.068, 0.07, 0.072, 0.075, 0.08)
 
@@ -118,29 +140,17 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
     import dataclasses
 
     from handwalk.model.robot import diagrams_dir
-    from handwalk.scenarios.run import run_scenario
-    from handwalk.scenarios.schema import load_scenario, validate
+    from handwalk.scenarios.schema import load_scenario
 
     base = load_scenario(diagrams_dir() / "fixed_hand_model_error.yaml")
     out: dict = {"scenario": base.name, "com_offset_x_m": list(offsets_m)}
     for feedback in (True, False):
-        rows = []
-        for dx in offsets_m:
-            scenario = dataclasses.replace(
-                base,
-                model_error=dataclasses.replace(base.model_error, com_offset=(dx, 0.0, 0.0)),
-                compensator=dataclasses.replace(base.compensator, feedback=feedback),
-            )
-            validate(scenario)
-            m = run_scenario(scenario, out_dir=None, record=False).metrics
-            rows.append({
-                "com_offset_x_m": dx,
-                "fell": m["fell"],
-                **({"fall_time_s": m["fall_time_s"]} if "fall_time_s" in m else {}),
-                "steps": m["steps"],
-                "hand_error_rms_mm": round(m["hand_error_mm"]["right"]["rms"], 3),
-                **({"zmp_margin_mm_min": m["zmp_margin_mm_min"]} if "zmp_margin_mm_min" in m else {}),
-            })
+        rows = [
+            {"com_offset_x_m": dx, **_closed_loop_outcome(dataclasses.replace(
+                base, model_error=dataclasses.replace(base.model_error, com_offset=(dx, 0.0, 0.0))
+            ), feedback)}
+            for dx in offsets_m
+        ]
         key = "feedback" if feedback else "no_feedback"
         out[key] = rows
         # The largest offsets up to which every run survived, and every run
@@ -161,33 +171,21 @@ SWEEP_PUSH_FORCES_N = (120.0, 200.0, 250.0, 300.0, -150.0, -250.0)
 def push_sweep(forces_n=SWEEP_PUSH_FORCES_N) -> dict:
     """``fixed_hand`` (shortened to 6 s) pushed forward or backward at the
     torso for 0.1 s at t = 2 s, with the compensator's feedback on and off:
-    per push, whether the robot fell (and when) and the hand error RMS."""
+    per push, the outcome of :func:`_closed_loop_outcome`."""
     import dataclasses
 
     from handwalk.model.robot import diagrams_dir
-    from handwalk.scenarios.run import run_scenario
-    from handwalk.scenarios.schema import PushConfig, load_scenario, validate
+    from handwalk.scenarios.schema import PushConfig, load_scenario
 
     base = load_scenario(diagrams_dir() / "fixed_hand.yaml")
     out: dict = {"scenario": base.name, "push_time_s": 2.0, "push_duration_s": 0.1}
     for feedback in (True, False):
-        rows = []
-        for f in forces_n:
-            scenario = dataclasses.replace(
-                base,
-                duration_s=6.0,
-                push=PushConfig(time_s=2.0, duration_s=0.1, force_n=[f, 0.0, 0.0]),
-                compensator=dataclasses.replace(base.compensator, feedback=feedback),
-            )
-            validate(scenario)
-            m = run_scenario(scenario, out_dir=None, record=False).metrics
-            rows.append({
-                "force_x_n": f,
-                "impulse_n_s": round(f * 0.1, 2),
-                "fell": m["fell"],
-                **({"fall_time_s": m["fall_time_s"]} if "fall_time_s" in m else {}),
-                "hand_error_rms_mm": round(m["hand_error_mm"]["right"]["rms"], 3),
-            })
+        rows = [
+            {"force_x_n": f, "impulse_n_s": round(f * 0.1, 2), **_closed_loop_outcome(dataclasses.replace(
+                base, duration_s=6.0, push=PushConfig(time_s=2.0, duration_s=0.1, force_n=[f, 0.0, 0.0])
+            ), feedback)}
+            for f in forces_n
+        ]
         out["feedback" if feedback else "no_feedback"] = rows
     return out
 
