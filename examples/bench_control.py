@@ -30,7 +30,15 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.common.value import Value
 from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
-from handwalk.kinematics.arm_ik import ArmIkParams, ArmRequest, EmergencyMode, arm_commands_tick, solve_arm_ik
+from handwalk.kinematics.arm_ik import (
+    LINEARIZATION_SIZE,
+    ArmIkParams,
+    ArmRequest,
+    ArmStatus,
+    EmergencyMode,
+    arm_commands_tick,
+    solve_arm_ik,
+)
 from handwalk.model import robot as robot_model
 from handwalk.scenarios.posture import initial_posture, standing_reference
 from handwalk.systems import tick_timer
@@ -80,11 +88,13 @@ def bench_arm_ik(ticks: int) -> list[float]:
 
 def bench_arm_tick(ticks: int) -> list[float]:
     """µs per tick for arm_commands_tick (both arms' solves and commands, the
-    compensator's call), on the same circle."""
+    compensator's call, carrying each arm's J# from tick to tick as the
+    compensator does), on the same circle."""
     R_WT, targets, q = _arm_targets()
     params = ArmIkParams()
     R = {s: targets[s][0].ravel().tolist() for s in "lr"}
     q = {s: q[s].tolist() for s in "lr"}
+    lin = {s: [0.0] * LINEARIZATION_SIZE for s in "lr"}
     zeros = [0.0] * 7
     cost = []
     for k in range(ticks):
@@ -92,12 +102,15 @@ def bench_arm_tick(ticks: int) -> list[float]:
         p = {"l": targets["l"][1].tolist(), "r": (targets["r"][1] + d).tolist()}
         start = time.perf_counter()
         arms = arm_commands_tick(
-            [ArmRequest(s, EmergencyMode.RELEASE, R[s], p[s], q[s], q[s], zeros) for s in "lr"], 1e-3, params
+            [ArmRequest(s, EmergencyMode.RELEASE, R[s], p[s], q[s], q[s], zeros, ArmStatus.OK, lin[s]) for s in "lr"],
+            1e-3,
+            params,
         )
         cost.append((time.perf_counter() - start) * 1e6)
         if not all(a.ik_status == 0 for a in arms):
             raise RuntimeError(f"tick {k}: the arm IK failed")
         q = {"l": arms[0].q, "r": arms[1].q}
+        lin = {"l": arms[0].linearization, "r": arms[1].linearization}
     return cost
 
 

@@ -10,6 +10,7 @@ from pydrake.math import RotationMatrix
 
 from handwalk.kinematics import chain
 from handwalk.kinematics.arm_ik import (
+    LINEARIZATION_SIZE,
     ArmIkParams,
     ArmRequest,
     ArmStatus,
@@ -482,3 +483,117 @@ def test_bad_arguments_raise_value_error():
         arm_commands_tick([ArmRequest("r", EmergencyMode.LIMP, R9[:6], p3, q7, q7, q7)], DT)
     with pytest.raises(ValueError, match="dt"):
         arm_commands_tick([ArmRequest("r", EmergencyMode.LIMP, R9, p3, q7, q7, q7)], 0.0)
+    with pytest.raises(ValueError, match="linearization"):
+        arm_commands_tick([ArmRequest("r", EmergencyMode.LIMP, R9, p3, q7, q7, q7, ArmStatus.OK, [0.0] * 49)], DT)
+    with pytest.raises(ValueError, match="jacobian_reuse_rad"):
+        ArmIkParams(jacobian_reuse_rad=-0.1)
+
+
+# ---------------------------------------------------------------------------
+# Reusing J# across control ticks
+# ---------------------------------------------------------------------------
+
+
+def _circling_hand(side, ticks, radius=0.03, period=1.0):
+    """Targets of a hand circling (radius m, period s) in the torso's x-z
+    plane about its nominal pose while the wrist turns, one per 1 ms tick."""
+    R0, p0 = chain.arm_chain(side).forward(_nominal_arm(side))
+    for k in range(ticks):
+        phase = 2.0 * math.pi * k * DT / period
+        p = p0 + radius * np.array([math.cos(phase) - 1.0, 0.0, math.sin(phase)])
+        R = exp_so3(np.array([0.0, 0.2 * math.sin(phase), 0.0])) @ R0
+        yield R.ravel().tolist(), p.tolist()
+
+
+def _run_ticks(side, params, thread_linearization, ticks=2000):
+    """Commanded angles of ``ticks`` control ticks of one arm tracking
+    :func:`_circling_hand`, each tick starting from the last; with the
+    linearization carried from tick to tick (as the compensator does) or
+    none. Also returns how many ticks computed a fresh J# first."""
+    q = _nominal_arm(side).tolist()
+    lin = [0.0] * LINEARIZATION_SIZE if thread_linearization else None
+    qs, fresh = [], 0
+    for R, p in _circling_hand(side, ticks):
+        request = ArmRequest(side, EmergencyMode.RELEASE, R, p, q, q, [0.0] * 7, ArmStatus.OK, lin)
+        (tick,) = arm_commands_tick([request], DT, params)
+        assert tick.ik_status == IkStatus.CONVERGED
+        fresh += tick.linearization is not lin
+        q, lin = tick.q, tick.linearization
+        qs.append(q)
+    return np.array(qs), fresh
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_reusing_the_pseudo_inverse_tracks_as_the_exact_iteration(side):
+    """With J# kept while the arm moves less than 0.01 rad, a brisk hand
+    motion (a 3 cm circle at 0.19 m/s while the wrist turns at up to
+    1.3 rad/s) converges every tick and recomputes J# on fewer than one
+    tick in four (about one in six); its angles stay within 50 µrad of those
+    of Eq. 7 linearized at every step, and the hand within 5 µm and 10 µrad
+    of where exact Eq. 7 puts it (about 2 µm and 2 µrad)."""
+    params = ArmIkParams()
+    exact, _ = _run_ticks(side, params, thread_linearization=False)
+    reused, fresh = _run_ticks(side, params, thread_linearization=True)
+    assert fresh < len(reused) / 4
+    assert np.abs(reused - exact).max() < 5e-5
+    fk = chain.arm_chain(side).forward
+    for q_a, q_b in zip(reused[::10], exact[::10]):
+        (R_a, p_a), (R_b, p_b) = fk(q_a), fk(q_b)
+        assert np.linalg.norm(p_a - p_b) < 5e-6 and _rotation_error(R_a, R_b) < 1e-5
+
+
+def test_with_no_reuse_the_tick_is_exactly_eq7_at_every_step():
+    """jacobian_reuse_rad = 0 keeps J# only where it was computed, where it
+    is exact: the carried linearization then changes nothing, bit for bit."""
+    params = ArmIkParams(jacobian_reuse_rad=0.0)
+    exact, _ = _run_ticks("r", params, thread_linearization=False, ticks=300)
+    carried, fresh = _run_ticks("r", params, thread_linearization=True, ticks=300)
+    np.testing.assert_array_equal(carried, exact)
+    assert fresh == 300
+
+
+def test_the_pseudo_inverse_is_reused_only_near_where_it_was_computed():
+    """A stored J# is reused while every joint is within jacobian_reuse_rad
+    of its linearization point, recomputed beyond, and never reused once it
+    was damped (near a singularity, where J# depends on the damping)."""
+    side = "r"
+    params = ArmIkParams()
+    q0 = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q0)
+    R9, p3 = R0.ravel().tolist(), (p0 + [1e-3, 0.0, 0.0]).tolist()
+
+    def tick(q, lin):
+        request = ArmRequest(side, EmergencyMode.RELEASE, R9, p3, list(q), list(q), [0.0] * 7, ArmStatus.OK, lin)
+        return arm_commands_tick([request], DT, params)[0]
+
+    stored = tick(q0, [0.0] * LINEARIZATION_SIZE).linearization
+    assert len(stored) == LINEARIZATION_SIZE and stored[:7] == q0.tolist()
+    near = q0 + [0.0, 0.0, 0.0, 0.9 * params.jacobian_reuse_rad, 0.0, 0.0, 0.0]
+    far = q0 + [0.0, 0.0, 0.0, 1.1 * params.jacobian_reuse_rad, 0.0, 0.0, 0.0]
+    assert tick(near, stored).linearization is stored
+    assert tick(far, stored).linearization is not stored
+    damped = [*stored[:-1], 0.5 * params.damping_onset]
+    assert tick(q0, damped).linearization is not damped
+
+
+def test_a_large_target_jump_converges_with_a_stale_pseudo_inverse():
+    """After the first step (on the stored J#) every step linearizes afresh:
+    a 2 cm jump converges as the exact iteration does, to the same angles
+    within the tolerance."""
+    side = "l"
+    params = ArmIkParams(max_iterations=20)
+    q0 = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q0)
+    stale = arm_commands_tick(
+        [ArmRequest(side, EmergencyMode.RELEASE, R0.ravel().tolist(), p0.tolist(), q0.tolist(), q0.tolist(),
+                    [0.0] * 7, ArmStatus.OK, [0.0] * LINEARIZATION_SIZE)], DT, params,
+    )[0].linearization
+    target = (p0 + [0.02, -0.01, 0.01]).tolist()
+    (reused,) = arm_commands_tick([ArmRequest(side, EmergencyMode.RELEASE, R0.ravel().tolist(), target,
+                                              q0.tolist(), q0.tolist(), [0.0] * 7, ArmStatus.OK, stale)], DT, params)
+    exact = solve_arm_ik(side, R0, np.array(target), q0, params)
+    assert reused.ik_status == IkStatus.CONVERGED and exact.ok
+    assert reused.linearization is not stale
+    R, p = chain.arm_chain(side).forward(np.array(reused.q))
+    assert np.linalg.norm(p - target) < params.position_tolerance
+    assert _rotation_error(R, R0) < params.rotation_tolerance

@@ -59,19 +59,39 @@ command: RELEASE holds the arm (for a hand in the air), LIMP cuts its power
 (for a hand that grasps something fixed to the environment). See
 :func:`arm_command` for the power-cut model and the latching rule.
 
+J# across control ticks. J# is a smooth function of the arm angles
+alone, and between two 1 ms ticks the arm moves by milliradians. So on the
+control tick (:func:`arm_commands_tick` carrying each arm's stored
+linearization, :data:`LINEARIZATION_SIZE` floats, in the compensator's
+Context) the first step of a tick reuses the J# computed at a nearby
+configuration, as long as no joint has moved more than
+``jacobian_reuse_rad`` (0.01 rad) from it and it was undamped; every other
+step, and every solve of :func:`solve_arm_ik`, linearizes afresh. The pose
+error dx is still computed from the exact forward kinematics at every step,
+so this is Newton's method with a frozen Jacobian (the chord method): it has
+the same fixed point, the hand exactly at the target, and only its rate of
+convergence changes, by the relative change of J# over 0.01 rad (about 1 %).
+The convergence check is unchanged: a step that leaves the errors above
+tolerance is followed by exact ones. Measured on a 3 cm hand circle at
+0.19 m/s with the wrist turning (tests/test_arm_ik.py): J# recomputed on one
+tick in six, hand within 2.4 µm of the exact iteration's; in the fixed_hand
+scenario on 3 % of the ticks. ``jacobian_reuse_rad = 0`` gives Eq. 7
+linearized at every step, bit for bit.
+
 Cost (``python examples/bench_control.py``, 2-core VM). A control tick of
-both arms, :func:`arm_commands_tick`, takes about 60 µs with warm caches
-(about 95 µs inside the running simulation), down from about 140 µs for
-:func:`solve_arm_ik` and :func:`arm_command` as first written. What it took:
+both arms, :func:`arm_commands_tick`, inside the running simulation went from
+about 140 µs for :func:`solve_arm_ik` and :func:`arm_command` as first written
+to about 90 µs, and to about 66 µs with the reuse of J#. What it took:
 plain floats for everything on 3- and 7-vectors; one LAPACK call (dgels)
-for the minimum-norm step, whose LQ factor also gives the manipulability
-(numpy's det and solve cost 3 and 5 µs a call); the arm's forward
-kinematics compiled to straight-line code (:func:`chain.compile_axis_chain`);
-a one-entry memo of the forward kinematics at the last solution, which is
-where the next tick starts (each tick then pays one FK pass, not two); and
-no result dataclasses on the tick path. A plain-float 6×6 Cholesky was
-measured several times slower than the LAPACK call, and solving both arms
-as one block-diagonal system saved nothing measurable.
+for J#, whose LQ factor also gives the manipulability (numpy's det and
+solve cost 3 and 5 µs a call); the arm's forward kinematics compiled to
+straight-line code (:func:`chain.compile_axis_chain`); a one-entry memo of
+the forward kinematics at the last solution, which is where the next tick
+starts (each tick then pays one FK pass, not two); no result dataclasses on
+the tick path; and the reuse of J# above, which leaves one 7×6 product
+where there were the Jacobian and a LAPACK call. A plain-float 6×6
+Cholesky was measured several times slower than the LAPACK call, and
+solving both arms as one block-diagonal system saved nothing measurable.
 """
 
 from __future__ import annotations
@@ -103,6 +123,7 @@ __all__ = [
     "ArmStatus",
     "ArmCommand",
     "arm_command",
+    "LINEARIZATION_SIZE",
     "ArmRequest",
     "ArmTick",
     "arm_commands_tick",
@@ -138,6 +159,10 @@ class ArmIkParams:
     null_space_band: β, the normalized margin below which k acts (0 to 0.5).
     clamp_to_limits: clamp every step to the joint limits.
     max_step: largest change of any joint in one step (rad).
+    jacobian_reuse_rad: on the control tick (:func:`arm_commands_tick` with a
+        stored :class:`ArmLinearization`), the first step of a tick reuses the
+        stored J# while no joint has moved more than this (rad) from where it
+        was computed; 0 recomputes it every step. See the module docstring.
     """
 
     max_iterations: int = 8
@@ -150,6 +175,7 @@ class ArmIkParams:
     null_space_band: float = 0.15
     clamp_to_limits: bool = True
     max_step: float = 0.2
+    jacobian_reuse_rad: float = 0.01
 
     def __post_init__(self):
         if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
@@ -157,7 +183,7 @@ class ArmIkParams:
         for name in ("position_tolerance", "rotation_tolerance", "damping_onset", "max_step"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("max_damping", "singular_manipulability", "null_space_gain"):
+        for name in ("max_damping", "singular_manipulability", "null_space_gain", "jacobian_reuse_rad"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
         if not 0.0 <= self.null_space_band <= 0.5:
@@ -311,16 +337,21 @@ def _forward(m: _ArmModel, s, c):
 def _jacobian(tip, frames):
     """The task-weighted geometric Jacobian as six rows of seven entries:
     rows 0–2 the joint axes, rows 3–5 axis × (p_TH − origin) / L."""
+    return tuple(zip(*(_jacobian_column(tip, frames, i) for i in range(len(frames[0])))))
+
+
+def _jacobian_column(tip, frames, i: int) -> tuple[float, ...]:
+    """Column i of :func:`_jacobian`: joint i's axis, then axis × (p_TH −
+    origin) / L."""
     tx, ty, tz = tip
-    axes, origins = frames
+    (wx, wy, wz), (qx, qy, qz) = frames[0][i], frames[1][i]
     inv_l = 1.0 / TASK_LENGTH
-    linear = [
-        ((wy * (tz - qz) - wz * (ty - qy)) * inv_l,
-         (wz * (tx - qx) - wx * (tz - qz)) * inv_l,
-         (wx * (ty - qy) - wy * (tx - qx)) * inv_l)
-        for (wx, wy, wz), (qx, qy, qz) in zip(axes, origins)
-    ]
-    return (*zip(*axes), *zip(*linear))
+    return (
+        wx, wy, wz,
+        (wy * (tz - qz) - wz * (ty - qy)) * inv_l,
+        (wz * (tx - qx) - wx * (tz - qz)) * inv_l,
+        (wx * (ty - qy) - wy * (tx - qx)) * inv_l,
+    )
 
 
 def _damping(w: np.ndarray, p: ArmIkParams) -> np.ndarray:
@@ -354,6 +385,15 @@ def _check_side(side: str) -> _ArmModel:
 _LAST_FORWARD: dict[str, tuple] = {}
 
 _EYE6 = np.eye(6)
+#: The right-hand side of dgels for J#: the 6×6 identity and a zero row, as
+#: dgels wants max(6, 7) rows. dgels copies it (overwrite_b is off).
+_EYE6_PADDED = np.vstack([_EYE6, np.zeros((1, 6))])
+
+#: An arm's stored linearization, flat, as the compensator keeps it in its
+#: Context: [q (7, rad) | J# (7×6, row-major) | w].
+#: All zeros is "none": w = 0 is below any damping onset, so it is never reused.
+LINEARIZATION_SIZE = 50
+_LIN_PINV, _LIN_W = slice(7, 49), 49
 
 
 def _forward_one(m: _ArmModel, side: str, q: list[float]):
@@ -406,45 +446,79 @@ class _Solve(NamedTuple):
     iterations: int
     singular: bool
     manipulability: float
+    linearization: list[float] | None  # the last J# used, LINEARIZATION_SIZE floats
 
 
-def _damped_least_squares(J: list[list[float]], b: list[float], params: ArmIkParams) -> tuple[list[float], float]:
-    """y = Jᵀ (J Jᵀ + λ² I)⁻¹ b and the manipulability w = √det(J Jᵀ), with
-    λ² from :func:`_damping_one`, for J six rows of seven floats.
+def _pseudo_inverse(J, params: ArmIkParams) -> tuple[list[float], float]:
+    """J# = Jᵀ (J Jᵀ + λ² I)⁻¹ as 42 floats (7×6, row-major) and the
+    manipulability w = √det(J Jᵀ), with λ² from :func:`_damping_one`, for J
+    six rows of seven floats.
 
-    Above the damping onset λ = 0 and y is the minimum-norm solution of
-    J y = b, which LAPACK's dgels finds in one call from an LQ factorization
-    of J; the factor's diagonal also gives w = |∏ Lᵢᵢ|. One LAPACK call is
-    what makes this cheap: numpy's det and solve cost about 3 and 5 µs each,
-    and every numpy call costs more with the caches cold, as they are between
-    simulation steps. Only below the onset is the damped system solved, by
-    dgesv on J Jᵀ + λ² I.
+    Above the damping onset λ = 0 and J# is the minimum-norm inverse, which
+    LAPACK's dgels gives in one call (the minimum-norm solutions of J y = eᵢ)
+    from an LQ factorization of J; the factor's diagonal also gives
+    w = |∏ Lᵢᵢ|. One LAPACK call is what makes this cheap: numpy's det and
+    solve cost about 3 and 5 µs each, and every numpy call costs more with
+    the caches cold, as they are between simulation steps. Only below the
+    onset is the damped system inverted, by dgesv on J Jᵀ + λ² I.
     """
-    L, y, info = _dgels(J, [*b, 0.0])
+    L, y, info = _dgels(J, _EYE6_PADDED)
     w = abs(math.prod(L.diagonal().tolist()))
     if w >= params.damping_onset and info == 0:
-        return y.tolist(), w
+        return y.ravel().tolist(), w
     Jn = np.array(J)
-    _, _, z, info = _dgesv(np.dot(Jn, Jn.T) + _damping_one(w, params) * _EYE6, b)
-    return np.dot(Jn.T, z).tolist(), w
+    _, _, z, info = _dgesv(np.dot(Jn, Jn.T) + _damping_one(w, params) * _EYE6, _EYE6)
+    return np.dot(Jn.T, z).ravel().tolist(), w
 
 
-def _solve_one(m: _ArmModel, side: str, Rd, pd, q: list[float], params: ArmIkParams) -> _Solve:
+def _times(pinv: Sequence[float], b: Sequence[float]) -> list[float]:
+    """J# b for J# 42 floats (7×6, row-major) and b six floats."""
+    b0, b1, b2, b3, b4, b5 = b
+    rows = zip(*[iter(pinv)] * 6)  # the seven rows of six
+    return [a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3 + a4 * b4 + a5 * b5 for a0, a1, a2, a3, a4, a5 in rows]
+
+
+def _reusable(lin, q: list[float], params: ArmIkParams) -> bool:
+    """Whether the stored linearization ``lin`` may stand for J# at q: it is
+    undamped (so J# depends on J alone) and no joint has moved more than
+    ``jacobian_reuse_rad`` since it was computed."""
+    return (
+        lin is not None
+        and lin[_LIN_W] >= params.damping_onset
+        and max(abs(a - b) for a, b in zip(q, lin)) <= params.jacobian_reuse_rad
+    )
+
+
+def _solve_one(m: _ArmModel, side: str, Rd, pd, q: list[float], params: ArmIkParams, lin=None) -> _Solve:
     """The iteration of :func:`solve_arm_ik` on plain floats: Rd nine floats
-    (R_TH* row-major), pd three (p_TH*, m), q seven (rad), all finite."""
+    (R_TH* row-major), pd three (p_TH*, m), q seven (rad), all finite.
+
+    ``lin``, a stored linearization (:data:`LINEARIZATION_SIZE` floats), lets
+    the first step reuse its J# (:func:`_reusable`); every later step
+    linearizes afresh. The result carries the last linearization used (lin
+    itself if nothing was recomputed), or None when no lin was given."""
     lower, upper = m.lower_list, m.upper_list
     max_step, clamp = params.max_step, params.clamp_to_limits
     R, p, frames = _forward_one(m, side, q)
     dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
+    keep = lin is not None
     converged = False
     iterations = 0
     w = 0.0
     while iterations < params.max_iterations:
         iterations += 1
-        J = _jacobian(p, frames)
         i, k = _null_space_push(m, q, params)
-        # dθ = k + J#(dx − J k), which equals J# dx + (I − J# J) k.
-        dq, w = _damped_least_squares(J, [e - k * row[i] for e, row in zip(dx, J)], params)
+        if iterations == 1 and _reusable(lin, q, params):
+            pinv, w = lin[_LIN_PINV], lin[_LIN_W]
+        else:
+            pinv, w = _pseudo_inverse(_jacobian(p, frames), params)
+            if keep:
+                lin = [*q, *pinv, w]
+        # dθ = k + J#(dx − J k), which equals J# dx + (I − J# J) k; J k is
+        # k times J's column i, at q.
+        if k:
+            dx = [e - k * c for e, c in zip(dx, _jacobian_column(p, frames, i))]
+        dq = _times(pinv, dx)
         dq[i] += k
         largest = max(map(abs, dq))
         if not math.isfinite(largest):  # an absurdly distant (finite) target
@@ -467,7 +541,7 @@ def _solve_one(m: _ArmModel, side: str, Rd, pd, q: list[float], params: ArmIkPar
         status = IkStatus.CONVERGED
     else:
         status = IkStatus.NOT_CONVERGED
-    return _Solve(q, status, converged, pos_err, rot_err, iterations, singular, w)
+    return _Solve(q, status, converged, pos_err, rot_err, iterations, singular, w, lin)
 
 
 def _target_floats(R_TH, p_TH) -> tuple[list[float], list[float]] | None:
@@ -801,6 +875,10 @@ class ArmRequest(NamedTuple):
     q_measured, v_measured: seven floats each, this arm's encoder angles
         (rad) and velocities (rad/s).
     previous_status: last tick's :class:`ArmStatus`.
+    linearization: the J# this arm's last tick left (:attr:`ArmTick.linearization`,
+        :data:`LINEARIZATION_SIZE` floats; all zeros for none), which the
+        first step may reuse (:attr:`ArmIkParams.jacobian_reuse_rad`). None
+        linearizes at every step, exactly as :func:`solve_arm_ik`.
     """
 
     side: str
@@ -811,6 +889,7 @@ class ArmRequest(NamedTuple):
     q_measured: Sequence[float]
     v_measured: Sequence[float]
     previous_status: ArmStatus = ArmStatus.OK
+    linearization: Sequence[float] | None = None
 
 
 class ArmTick(NamedTuple):
@@ -820,6 +899,10 @@ class ArmTick(NamedTuple):
         as :attr:`ArmCommand.q` and :attr:`ArmCommand.v`.
     status, engaged: as in :class:`ArmCommand`.
     ik_status: the :class:`IkStatus` of this tick's solve.
+    linearization: what to pass as the next tick's
+        :attr:`ArmRequest.linearization`: the request's own object when its J#
+        was reused (or the target was not finite), a new list when this tick
+        linearized afresh; None when the request had none.
     """
 
     q: list[float]
@@ -827,6 +910,7 @@ class ArmTick(NamedTuple):
     status: ArmStatus
     engaged: bool
     ik_status: IkStatus
+    linearization: Sequence[float] | None = None
 
 
 def arm_commands_tick(
@@ -852,15 +936,18 @@ def arm_commands_tick(
             raise ValueError("q_previous must be seven finite floats")
         if len(r.q_measured) != 7 or len(r.v_measured) != 7:
             raise ValueError("q_measured and v_measured must be seven floats each")
+        lin = r.linearization
+        if lin is not None and len(lin) != LINEARIZATION_SIZE:
+            raise ValueError(f"linearization must be {LINEARIZATION_SIZE} floats, got {len(lin)}")
         target = _target_floats(r.R_TH, r.p_TH)
         if target is None:
             ik_status, q_solution = IkStatus.NON_FINITE_TARGET, q_prev
         else:
-            s = _solve_one(m, r.side, target[0], target[1], q_prev, params)
-            ik_status, q_solution = s.status, s.q
+            s = _solve_one(m, r.side, target[0], target[1], q_prev, params, lin)
+            ik_status, q_solution, lin = s.status, s.q, s.linearization
         q, v, status, engaged = _command(
             r.mode, m, ik_status == IkStatus.CONVERGED, q_solution, q_prev, r.q_measured, r.v_measured,
             dt, r.previous_status,
         )
-        out.append(ArmTick(q, v, status, engaged, ik_status))
+        out.append(ArmTick(q, v, status, engaged, ik_status, lin))
     return out

@@ -30,6 +30,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.kinematics.arm_ik import (
+    LINEARIZATION_SIZE,
     ArmIkParams,
     ArmRequest,
     ArmStatus,
@@ -124,6 +125,9 @@ class BalanceCompensator(LeafSystem):
         self._counters = self.DeclareDiscreteState(5)
         self._timing = self.DeclareDiscreteState(tick_timer.NUM_BINS)
         self._primed = self.DeclareDiscreteState(1)  # 0 until the first tick
+        # Each arm's last J# (arm_ik.LINEARIZATION_SIZE floats, left then
+        # right), which the next tick's first IK step may reuse.
+        self._arm_lin = self.DeclareDiscreteState(2 * LINEARIZATION_SIZE)
 
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._tick)
         self.DeclareStateOutputPort("desired_state", self._cmd)
@@ -228,6 +232,9 @@ class BalanceCompensator(LeafSystem):
             q_meas = self._enc_q.Eval(context).tolist()
             v_meas = self._enc_v.Eval(context).tolist()
         previous_status = counters[STATUS_L:STATUS_R + 1].tolist()
+        lin_value = discrete_state.get_mutable_value(self._arm_lin)
+        lin_all = lin_value.tolist()
+        lins = (lin_all[:LINEARIZATION_SIZE], lin_all[LINEARIZATION_SIZE:])
         requests = []
         for k, side in enumerate(SIDES):
             R_TH, p_TH = _in_torso(R_WT_est, p_WT_est, hands, *self._hand_slot[k])
@@ -237,9 +244,12 @@ class BalanceCompensator(LeafSystem):
                 q_meas[cols] if self._reads_encoders else _ARM_ZEROS,
                 v_meas[cols] if self._reads_encoders else _ARM_ZEROS,
                 _ARM_STATUS[int(previous_status[k])],
+                lins[k],
             ))
         arm_status = [0.0, 0.0]
         for k, (side, arm) in enumerate(zip(SIDES, arm_commands_tick(requests, dt, s.arm_ik))):
+            if arm.linearization is not lins[k]:
+                lin_value[k * LINEARIZATION_SIZE:(k + 1) * LINEARIZATION_SIZE] = arm.linearization
             if arm.engaged:
                 counters[EMERGENCIES_L + k] += 1
                 log.warning(
