@@ -427,7 +427,9 @@ def _error_one(Rd, pd, R, p):
 def _null_space_push(m: _ArmModel, q: list[float], params: ArmIkParams) -> tuple[int, float]:
     """The joint i with the smallest normalized margin and its k_i (rad)."""
     lower, upper, middle, span = m.lower_list, m.upper_list, m.middle_list, m.span_list
-    margins = [min(x - lo, hi - x) / sp for x, lo, hi, sp in zip(q, lower, upper, span)]
+    # Conditional expressions rather than min(): a call costs more than the
+    # comparison on the 1 kHz path.
+    margins = [(a if (a := x - lo) < (b := hi - x) else b) / sp for x, lo, hi, sp in zip(q, lower, upper, span)]
     i = margins.index(min(margins))
     depth = params.null_space_band - margins[i]
     if depth <= 0.0:
@@ -525,7 +527,10 @@ def _solve_one(m: _ArmModel, side: str, Rd, pd, q: list[float], params: ArmIkPar
             break
         scale = max_step / largest if largest > max_step else 1.0
         if clamp:
-            q = [min(max(x + scale * d, lo), hi) for x, d, lo, hi in zip(q, dq, lower, upper)]
+            q = [
+                lo if (y := x + scale * d) < lo else (hi if y > hi else y)
+                for x, d, lo, hi in zip(q, dq, lower, upper)
+            ]
         else:
             q = [x + scale * d for x, d in zip(q, dq)]
         R, p, frames = _forward_one(m, side, q)
@@ -849,7 +854,11 @@ def _command(mode, m, solve_ok, q_solution, q_prev, q_meas, v_meas, dt, previous
     """The rule of :func:`arm_command` on plain floats (lists of seven), for
     arguments already checked: (q, v, status, engaged)."""
     if solve_ok:
-        v = [min(max((a - b) / dt, -c), c) for a, b, c in zip(q_solution, q_prev, m.velocity_list)]
+        # Clipped to ±c by conditional expressions, cheaper than min(max()).
+        v = [
+            -c if (u := (a - b) / dt) < -c else (c if u > c else u)
+            for a, b, c in zip(q_solution, q_prev, m.velocity_list)
+        ]
         return q_solution, v, ArmStatus.OK, False
     engaged = previous_status == ArmStatus.OK
     if mode is EmergencyMode.LIMP:
