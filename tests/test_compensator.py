@@ -157,3 +157,29 @@ def test_torso_correction_saturates_at_its_bound():
     R_TS, p_TS = leg_chain("l").forward(q[robot_model.LEG["l"]])
     p_torso = rig.ref[REF.foot_p[0]] - p_TS  # torso upright: R_WT = I
     np.testing.assert_allclose(p_torso[:2], rig.ref[REF.torso_p][:2] + offset, atol=1e-9)
+
+
+def test_the_arms_pseudo_inverse_lives_in_the_context():
+    """Each arm's J# is discrete state: it is linearized within
+    jacobian_reuse_rad of the arm's command, and a cloned Context continues
+    bit for bit like the original while the hand moves."""
+    from handwalk.kinematics.arm_ik import LINEARIZATION_SIZE, ArmIkParams
+
+    rig = Rig()
+    rig.advance(0.02)
+    twin = rig.context.Clone()
+    twin_simulator = Simulator(rig.system, twin)
+    moved = rig.hands.copy()
+    moved[HAND_SLOT["r"].start + 9] += 0.005  # 5 mm forward: a few J# refreshes
+    for context in (rig.context, twin):
+        rig.system.GetInputPort("desired_hand_poses").FixValue(context, moved)
+    rig.advance(0.06)
+    twin_simulator.AdvanceTo(0.06)
+    np.testing.assert_array_equal(
+        rig.command(), rig.system.GetOutputPort("desired_state").Eval(twin)
+    )
+    lin = rig.context.get_discrete_state(rig.system._arm_lin).get_value()
+    for k, s in enumerate("lr"):
+        q_lin = lin[k * LINEARIZATION_SIZE:k * LINEARIZATION_SIZE + 7]
+        assert np.any(q_lin != 0.0)  # computed
+        assert np.abs(q_lin - rig.command()[robot_model.ARM[s]]).max() <= ArmIkParams().jacobian_reuse_rad

@@ -8,7 +8,9 @@ Every millisecond it
 3. keeps the feet at their world reference by the closed-form leg IK,
 4. keeps the hands at the *direct* hand command input (Sec. 2.1: not through
    the pattern generator, so a new command reaches the arm joints on the next
-   tick) by the Eq. 7 arm IK, computed from the dead-reckoned torso pose,
+   tick) by the Eq. 7 arm IK, computed from the dead-reckoned torso pose
+   (each arm's J# is kept in state and reused while the arm stays within
+   0.01 rad of where it was computed: :mod:`handwalk.kinematics.arm_ik`),
 5. holds the result, the desired joint state [q_d; v_d] for the PD servos,
    in discrete state: the output has no direct feedthrough.
 
