@@ -30,15 +30,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.common.value import Value
 from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
-from handwalk.kinematics.arm_ik import (
-    LINEARIZATION_SIZE,
-    ArmIkParams,
-    ArmRequest,
-    ArmStatus,
-    EmergencyMode,
-    arm_commands_tick,
-    solve_arm_ik,
-)
+from handwalk.kinematics.arm_ik import LINEARIZATION_SIZE, ArmIkParams, ArmRequest, ArmStatus, EmergencyMode
+from handwalk.kinematics.arm_ik import arm_commands_tick, solve_arm_ik
 from handwalk.model import robot as robot_model
 from handwalk.scenarios.posture import initial_posture, standing_reference
 from handwalk.systems import tick_timer
