@@ -509,7 +509,7 @@ def _run_ticks(side, params, thread_linearization, ticks=2000):
     """Commanded angles of ``ticks`` control ticks of one arm tracking
     :func:`_circling_hand`, each tick starting from the last; with the
     linearization carried from tick to tick (as the compensator does) or
-    none. Also returns how many ticks computed a fresh J# first."""
+    none. Also returns on how many ticks the first step formed a new J#."""
     q = _nominal_arm(side).tolist()
     lin = [0.0] * LINEARIZATION_SIZE if thread_linearization else None
     qs, fresh = [], 0
@@ -523,14 +523,21 @@ def _run_ticks(side, params, thread_linearization, ticks=2000):
     return np.array(qs), fresh
 
 
+def _tick(side, q, R9, p3, lin, params=ArmIkParams()):
+    """One arm's control tick from angles q (the previous command)."""
+    q = list(q)
+    request = ArmRequest(side, EmergencyMode.RELEASE, R9, p3, q, q, [0.0] * 7, ArmStatus.OK, lin)
+    return arm_commands_tick([request], DT, params)[0]
+
+
 @pytest.mark.parametrize("side", SIDES)
 def test_reusing_the_pseudo_inverse_tracks_as_the_exact_iteration(side):
     """With J# kept while the arm moves less than 0.01 rad, a brisk hand
     motion (a 3 cm circle at 0.19 m/s while the wrist turns at up to
-    1.3 rad/s) converges every tick and recomputes J# on fewer than one
-    tick in four (about one in six); its angles stay within 50 µrad of those
-    of Eq. 7 linearized at every step, and the hand within 5 µm and 10 µrad
-    of where exact Eq. 7 puts it (about 2 µm and 2 µrad)."""
+    1.3 rad/s) converges every tick and forms J# on fewer than one tick in
+    four (about one in six); its angles stay within 50 µrad of those of
+    Eq. 7 linearized at every step, and the hand within 5 µm and 10 µrad of
+    where exact Eq. 7 puts it (about 2 µm and 2 µrad)."""
     params = ArmIkParams()
     exact, _ = _run_ticks(side, params, thread_linearization=False)
     reused, fresh = _run_ticks(side, params, thread_linearization=True)
@@ -542,58 +549,94 @@ def test_reusing_the_pseudo_inverse_tracks_as_the_exact_iteration(side):
         assert np.linalg.norm(p_a - p_b) < 5e-6 and _rotation_error(R_a, R_b) < 1e-5
 
 
-def test_with_no_reuse_the_tick_is_exactly_eq7_at_every_step():
+def test_with_no_reuse_the_tick_is_eq7_at_every_step():
     """jacobian_reuse_rad = 0 keeps J# only where it was computed, where it
-    is exact: the carried linearization then changes nothing, bit for bit."""
+    is exact: the carried linearization then changes the angles by rounding
+    alone (J# b formed explicitly rather than solved for), and every tick
+    forms a new J#."""
     params = ArmIkParams(jacobian_reuse_rad=0.0)
     exact, _ = _run_ticks("r", params, thread_linearization=False, ticks=300)
     carried, fresh = _run_ticks("r", params, thread_linearization=True, ticks=300)
-    np.testing.assert_array_equal(carried, exact)
+    np.testing.assert_allclose(carried, exact, rtol=0.0, atol=1e-12)
     assert fresh == 300
 
 
 def test_the_pseudo_inverse_is_reused_only_near_where_it_was_computed():
     """A stored J# is reused while every joint is within jacobian_reuse_rad
-    of its linearization point, recomputed beyond, and never reused once it
-    was damped (near a singularity, where J# depends on the damping)."""
+    of its linearization point and its manipulability is at least twice the
+    damping onset; beyond either, the first step forms J# afresh where the
+    tick starts. A stored linearization that is not finite counts as none."""
     side = "r"
     params = ArmIkParams()
     q0 = _nominal_arm(side)
     R0, p0 = chain.arm_chain(side).forward(q0)
     R9, p3 = R0.ravel().tolist(), (p0 + [1e-3, 0.0, 0.0]).tolist()
 
-    def tick(q, lin):
-        request = ArmRequest(side, EmergencyMode.RELEASE, R9, p3, list(q), list(q), [0.0] * 7, ArmStatus.OK, lin)
-        return arm_commands_tick([request], DT, params)[0]
-
-    stored = tick(q0, [0.0] * LINEARIZATION_SIZE).linearization
+    stored = _tick(side, q0, R9, p3, [0.0] * LINEARIZATION_SIZE).linearization
     assert len(stored) == LINEARIZATION_SIZE and stored[:7] == q0.tolist()
     near = q0 + [0.0, 0.0, 0.0, 0.9 * params.jacobian_reuse_rad, 0.0, 0.0, 0.0]
     far = q0 + [0.0, 0.0, 0.0, 1.1 * params.jacobian_reuse_rad, 0.0, 0.0, 0.0]
-    assert tick(near, stored).linearization is stored
-    assert tick(far, stored).linearization is not stored
-    damped = [*stored[:-1], 0.5 * params.damping_onset]
-    assert tick(q0, damped).linearization is not damped
+    assert _tick(side, near, R9, p3, stored).linearization is stored
+    assert _tick(side, far, R9, p3, stored).linearization[:7] == far.tolist()
+    near_singular = [*stored[:-1], 1.5 * params.damping_onset]
+    assert _tick(side, near, R9, p3, near_singular).linearization[:7] == near.tolist()
+    poisoned = list(stored)
+    poisoned[20] = math.nan
+    tick = _tick(side, near, R9, p3, poisoned)
+    assert tick.ik_status == IkStatus.CONVERGED and all(map(math.isfinite, tick.q))
+    assert tick.linearization[:7] == near.tolist() and all(map(math.isfinite, tick.linearization))
 
 
-def test_a_large_target_jump_converges_with_a_stale_pseudo_inverse():
-    """After the first step (on the stored J#) every step linearizes afresh:
-    a 2 cm jump converges as the exact iteration does, to the same angles
-    within the tolerance."""
+def test_a_reused_pseudo_inverse_keeps_the_null_space_push_off_the_hand():
+    """Near a joint limit the null-space push k acts. With a J# reused from
+    9 mrad away, (I − J#_old J) k keeps the hand still only to first order in
+    the staleness: the push still moves the joint away from its limit, the
+    hand stays within 25 µm (9 µm; the tolerance is 100 µm) where the exact
+    iteration keeps it within 1 µm (0.06 µm), and the tick converges."""
+    side = "r"
+    params = ArmIkParams()
+    lower, upper = _limits(side)
+    q0 = _nominal_arm(side)
+    q0[2] = lower[2] + 0.05 * (upper[2] - lower[2])  # upper-arm yaw inside the band
+    R0, p0 = chain.arm_chain(side).forward(q0)
+    R9, p3 = R0.ravel().tolist(), p0.tolist()
+    q_lin = q0 - 0.009
+    stale = _tick(side, q_lin, R9, p3, [0.0] * LINEARIZATION_SIZE, ArmIkParams(max_iterations=1)).linearization
+    assert stale[:7] == q_lin.tolist()
+    for lin, bound in ((stale, 25e-6), (None, 1e-6)):
+        tick = _tick(side, q0, R9, p3, lin)
+        assert tick.ik_status == IkStatus.CONVERGED
+        assert tick.linearization is lin  # reused (or untracked)
+        assert tick.q[2] - q0[2] > 1e-5  # pushed away from the lower limit
+        R, p = chain.arm_chain(side).forward(np.array(tick.q))
+        assert np.linalg.norm(p - p0) < bound
+
+
+def test_after_a_reused_first_step_every_step_linearizes_afresh(monkeypatch):
+    """A 2 cm jump from a J# 9 mrad stale: the first step reuses it, every
+    later step solves its own linearization (one solve per step after the
+    first), and the tick converges to the target as the exact iteration
+    does."""
+    from handwalk.kinematics import arm_ik
+
     side = "l"
     params = ArmIkParams(max_iterations=20)
-    q0 = _nominal_arm(side)
-    R0, p0 = chain.arm_chain(side).forward(q0)
-    stale = arm_commands_tick(
-        [ArmRequest(side, EmergencyMode.RELEASE, R0.ravel().tolist(), p0.tolist(), q0.tolist(), q0.tolist(),
-                    [0.0] * 7, ArmStatus.OK, [0.0] * LINEARIZATION_SIZE)], DT, params,
-    )[0].linearization
-    target = (p0 + [0.02, -0.01, 0.01]).tolist()
-    (reused,) = arm_commands_tick([ArmRequest(side, EmergencyMode.RELEASE, R0.ravel().tolist(), target,
-                                              q0.tolist(), q0.tolist(), [0.0] * 7, ArmStatus.OK, stale)], DT, params)
-    exact = solve_arm_ik(side, R0, np.array(target), q0, params)
-    assert reused.ik_status == IkStatus.CONVERGED and exact.ok
-    assert reused.linearization is not stale
-    R, p = chain.arm_chain(side).forward(np.array(reused.q))
+    q_lin = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q_lin)
+    stale = _tick(side, q_lin, R0.ravel().tolist(), p0.tolist(), [0.0] * LINEARIZATION_SIZE, params).linearization
+    q_start = q_lin + 0.009
+    target = p0 + [0.02, -0.01, 0.01]
+    solves = []
+    real = arm_ik._damped_inverse_times
+    monkeypatch.setattr(arm_ik, "_damped_inverse_times", lambda *a: solves.append(1) or real(*a))
+    s = arm_ik._solve_one(
+        arm_ik._arm_model(side), side, R0.ravel().tolist(), target.tolist(), q_start.tolist(), params, stale
+    )
+    assert s.iterations >= 2 and len(solves) == s.iterations - 1
+    assert s.linearization is stale
+    exact = solve_arm_ik(side, R0, target, q_start, params)
+    assert s.status == IkStatus.CONVERGED and exact.ok
+    R, p = chain.arm_chain(side).forward(np.array(s.q))
     assert np.linalg.norm(p - target) < params.position_tolerance
     assert _rotation_error(R, R0) < params.rotation_tolerance
+    np.testing.assert_allclose(s.q, exact.q, atol=1e-3)

@@ -159,27 +159,43 @@ def test_torso_correction_saturates_at_its_bound():
     np.testing.assert_allclose(p_torso[:2], rig.ref[REF.torso_p][:2] + offset, atol=1e-9)
 
 
-def test_the_arms_pseudo_inverse_lives_in_the_context():
-    """Each arm's J# is discrete state: it is linearized within
-    jacobian_reuse_rad of the arm's command, and a cloned Context continues
-    bit for bit like the original while the hand moves."""
+def test_the_arms_pseudo_inverse_lives_in_the_context(monkeypatch):
+    """Each arm's J# is discrete state, slot by slot: while the arms hold
+    still it is reused (no linear solve at all), only the arm whose hand
+    moves forms a new one, each arm's is linearized near its own command,
+    and a cloned Context continues bit for bit like the original."""
+    from handwalk.kinematics import arm_ik
     from handwalk.kinematics.arm_ik import LINEARIZATION_SIZE, ArmIkParams
+
+    def stored(context):
+        lin = context.get_discrete_state(rig.system._arm_lin).get_value().copy()
+        return lin[:LINEARIZATION_SIZE], lin[LINEARIZATION_SIZE:]
 
     rig = Rig()
     rig.advance(0.02)
+    left, right = stored(rig.context)
+    assert left[-1] > 0.0 and right[-1] > 0.0  # formed, with w > 0
+    solves = []
+    real = arm_ik._damped_inverse_times
+    monkeypatch.setattr(arm_ik, "_damped_inverse_times", lambda *a: solves.append(1) or real(*a))
+    rig.advance(0.03)
+    assert solves == []
+    np.testing.assert_array_equal(np.concatenate(stored(rig.context)), np.concatenate([left, right]))
+
     twin = rig.context.Clone()
     twin_simulator = Simulator(rig.system, twin)
     moved = rig.hands.copy()
-    moved[HAND_SLOT["r"].start + 9] += 0.005  # 5 mm forward: a few J# refreshes
+    moved[HAND_SLOT["r"].start + 9] += 0.02  # 2 cm forward: the right arm moves > jacobian_reuse_rad
     for context in (rig.context, twin):
         rig.system.GetInputPort("desired_hand_poses").FixValue(context, moved)
-    rig.advance(0.06)
-    twin_simulator.AdvanceTo(0.06)
-    np.testing.assert_array_equal(
-        rig.command(), rig.system.GetOutputPort("desired_state").Eval(twin)
-    )
-    lin = rig.context.get_discrete_state(rig.system._arm_lin).get_value()
-    for k, s in enumerate("lr"):
-        q_lin = lin[k * LINEARIZATION_SIZE:k * LINEARIZATION_SIZE + 7]
-        assert np.any(q_lin != 0.0)  # computed
-        assert np.abs(q_lin - rig.command()[robot_model.ARM[s]]).max() <= ArmIkParams().jacobian_reuse_rad
+    rig.advance(0.08)
+    twin_simulator.AdvanceTo(0.08)
+    np.testing.assert_array_equal(rig.command(), rig.system.GetOutputPort("desired_state").Eval(twin))
+    new_left, new_right = stored(rig.context)
+    np.testing.assert_array_equal(new_left, left)
+    assert np.abs(new_right[:7] - right[:7]).max() > ArmIkParams().jacobian_reuse_rad
+    cmd = rig.command()
+    for lin, own, other in ((new_left, "l", "r"), (new_right, "r", "l")):
+        near = np.abs(lin[:7] - cmd[robot_model.ARM[own]]).max()
+        assert near <= 2 * ArmIkParams().jacobian_reuse_rad
+        assert near < np.abs(lin[:7] - cmd[robot_model.ARM[other]]).max()

@@ -63,25 +63,33 @@ J# across control ticks. J# is a smooth function of the arm angles
 alone, and between two 1 ms ticks the arm moves by milliradians. So on the
 control tick (:func:`arm_commands_tick` carrying each arm's stored
 linearization, :data:`LINEARIZATION_SIZE` floats, in the compensator's
-Context) the first step of a tick reuses the J# computed at a nearby
-configuration, as long as no joint has moved more than
-``jacobian_reuse_rad`` (0.01 rad) from it and it was undamped; every other
-step, and every solve of :func:`solve_arm_ik`, linearizes afresh. The pose
-error dx is still computed from the exact forward kinematics at every step,
-so this is Newton's method with a frozen Jacobian (the chord method): it has
-the same fixed point, the hand exactly at the target, and only its rate of
-convergence changes, by the relative change of J# over 0.01 rad (about 1 %).
-The convergence check is unchanged: a step that leaves the errors above
-tolerance is followed by exact ones. Measured on a 3 cm hand circle at
-0.19 m/s with the wrist turning (tests/test_arm_ik.py): J# recomputed on one
-tick in six, hand within 2.4 µm of the exact iteration's; in the fixed_hand
-scenario on 3 % of the ticks. ``jacobian_reuse_rad = 0`` gives Eq. 7
-linearized at every step, bit for bit.
+Context) the first step of a tick reuses a J# formed at a nearby
+configuration, while no joint has moved more than ``jacobian_reuse_rad``
+(0.01 rad) from it and it was computed with w ≥ 2 w₀. Every other step, and
+every solve of :func:`solve_arm_ik`, linearizes afresh. The pose error dx is
+still the exact forward kinematics at every step, so this is Newton's
+method with a frozen Jacobian (the chord method): the step still drives the
+exact error towards zero, by the factor ‖J J#_old − I‖ per step instead of
+quadratically, and the convergence test is unchanged, with exact steps
+following a reused one that leaves the error above tolerance. With every
+joint 0.01 rad away from the linearization point that factor is at most 6 %
+at the nominal posture (J# itself changes by 2 %), and at most 0.5 over
+random configurations with w ≥ 2 w₀; just above w₀ it can exceed 1, hence
+the margin. The null-space term is affected alike: (I − J#_old J) k keeps
+the hand still only to that factor, so while the push acts a reused J# lets
+a few micrometres of it into the hand (22 µm at most, measured at 9 mrad
+from the linearization), which the next step's exact error takes out; with
+the push acting on a quarter of the steps in the fixed_hand scenario,
+forming J# afresh for those would cost a linear solve each. Measured on a
+3 cm hand circle at 0.19 m/s with the wrist turning (tests/test_arm_ik.py):
+J# formed on one tick in six, hand within 2.4 µm of the exact iteration's;
+in the fixed_hand scenario on 3 % of the ticks. ``jacobian_reuse_rad = 0``
+gives Eq. 7 linearized at every step, to rounding.
 
 Cost (``python examples/bench_control.py``, 2-core VM). A control tick of
 both arms, :func:`arm_commands_tick`, inside the running simulation went from
 about 140 µs for :func:`solve_arm_ik` and :func:`arm_command` as first written
-to about 90 µs, and to about 66 µs with the reuse of J#. What it took:
+to about 90 µs, and to about 64 µs with the reuse of J#. What it took:
 plain floats for everything on 3- and 7-vectors; one LAPACK call (dgels)
 for J#, whose LQ factor also gives the manipulability (numpy's det and
 solve cost 3 and 5 µs a call); the arm's forward kinematics compiled to
@@ -160,9 +168,9 @@ class ArmIkParams:
     clamp_to_limits: clamp every step to the joint limits.
     max_step: largest change of any joint in one step (rad).
     jacobian_reuse_rad: on the control tick (:func:`arm_commands_tick` with a
-        stored :class:`ArmLinearization`), the first step of a tick reuses the
-        stored J# while no joint has moved more than this (rad) from where it
-        was computed; 0 recomputes it every step. See the module docstring.
+        stored linearization), the first step of a tick may reuse the stored
+        J# while no joint has moved more than this (rad) from where it was
+        computed; 0 forms it afresh at every step. See the module docstring.
     """
 
     max_iterations: int = 8
@@ -390,10 +398,11 @@ _EYE6 = np.eye(6)
 _EYE6_PADDED = np.vstack([_EYE6, np.zeros((1, 6))])
 
 #: An arm's stored linearization, flat, as the compensator keeps it in its
-#: Context: [q (7, rad) | J# (7×6, row-major) | w].
-#: All zeros is "none": w = 0 is below any damping onset, so it is never reused.
-LINEARIZATION_SIZE = 50
-_LIN_PINV, _LIN_W = slice(7, 49), 49
+#: Context: [q (7, rad) | J# (7×6, row-major) | w]. All zeros is "none":
+#: w = 0 is below any damping onset, so it is never reused.
+LINEARIZATION_SIZE = 7 + 42 + 1
+_LIN_PINV, _LIN_W = slice(7, 7 + 42), 7 + 42
+_NO_LINEARIZATION = (0.0,) * LINEARIZATION_SIZE
 
 
 def _forward_one(m: _ArmModel, side: str, q: list[float]):
@@ -448,29 +457,31 @@ class _Solve(NamedTuple):
     iterations: int
     singular: bool
     manipulability: float
-    linearization: list[float] | None  # the last J# used, LINEARIZATION_SIZE floats
+    linearization: Sequence[float] | None  # the linearization to carry, LINEARIZATION_SIZE floats
 
 
-def _pseudo_inverse(J, params: ArmIkParams) -> tuple[list[float], float]:
-    """J# = Jᵀ (J Jᵀ + λ² I)⁻¹ as 42 floats (7×6, row-major) and the
-    manipulability w = √det(J Jᵀ), with λ² from :func:`_damping_one`, for J
-    six rows of seven floats.
+def _damped_inverse_times(J, B, params: ArmIkParams) -> tuple[np.ndarray, float]:
+    """J# B with J# = Jᵀ (J Jᵀ + λ² I)⁻¹, and the manipulability
+    w = √det(J Jᵀ), with λ² from :func:`_damping_one`, for J six rows of
+    seven floats. B holds the right-hand sides as seven rows, the last zero
+    (dgels wants max(6, 7) rows): ``[*b, 0.0]`` for one vector b, giving J# b
+    (7,), or :data:`_EYE6_PADDED`, giving J# itself (7, 6).
 
-    Above the damping onset λ = 0 and J# is the minimum-norm inverse, which
-    LAPACK's dgels gives in one call (the minimum-norm solutions of J y = eᵢ)
-    from an LQ factorization of J; the factor's diagonal also gives
-    w = |∏ Lᵢᵢ|. One LAPACK call is what makes this cheap: numpy's det and
-    solve cost about 3 and 5 µs each, and every numpy call costs more with
-    the caches cold, as they are between simulation steps. Only below the
-    onset is the damped system inverted, by dgesv on J Jᵀ + λ² I.
+    Above the damping onset λ = 0 and J# B is the minimum-norm solution of
+    J Y = B, which LAPACK's dgels finds in one call from an LQ factorization
+    of J; the factor's diagonal also gives w = |∏ Lᵢᵢ|. One LAPACK call is
+    what makes this cheap: numpy's det and solve cost about 3 and 5 µs each,
+    and every numpy call costs more with the caches cold, as they are between
+    simulation steps. Only below the onset is the damped system solved, by
+    dgesv on J Jᵀ + λ² I.
     """
-    L, y, info = _dgels(J, _EYE6_PADDED)
+    L, y, info = _dgels(J, B)
     w = abs(math.prod(L.diagonal().tolist()))
     if w >= params.damping_onset and info == 0:
-        return y.ravel().tolist(), w
+        return y, w
     Jn = np.array(J)
-    _, _, z, info = _dgesv(np.dot(Jn, Jn.T) + _damping_one(w, params) * _EYE6, _EYE6)
-    return np.dot(Jn.T, z).ravel().tolist(), w
+    _, _, z, info = _dgesv(np.dot(Jn, Jn.T) + _damping_one(w, params) * _EYE6, B[:6])
+    return np.dot(Jn.T, z), w
 
 
 def _times(pinv: Sequence[float], b: Sequence[float]) -> list[float]:
@@ -481,50 +492,53 @@ def _times(pinv: Sequence[float], b: Sequence[float]) -> list[float]:
 
 
 def _reusable(lin, q: list[float], params: ArmIkParams) -> bool:
-    """Whether the stored linearization ``lin`` may stand for J# at q: it is
-    undamped (so J# depends on J alone) and no joint has moved more than
-    ``jacobian_reuse_rad`` since it was computed."""
-    return (
-        lin is not None
-        and lin[_LIN_W] >= params.damping_onset
-        and max(abs(a - b) for a, b in zip(q, lin)) <= params.jacobian_reuse_rad
-    )
+    """Whether the stored linearization ``lin`` may stand for J# at q: it was
+    undamped with a margin, w ≥ 2 w₀ (J# varies fast near a singularity,
+    and below w₀ it depends on the damping too), and no joint has moved more
+    than ``jacobian_reuse_rad`` since it was computed."""
+    r = params.jacobian_reuse_rad
+    return lin[_LIN_W] >= 2.0 * params.damping_onset and all(-r <= a - b <= r for a, b in zip(q, lin))
 
 
 def _solve_one(m: _ArmModel, side: str, Rd, pd, q: list[float], params: ArmIkParams, lin=None) -> _Solve:
     """The iteration of :func:`solve_arm_ik` on plain floats: Rd nine floats
     (R_TH* row-major), pd three (p_TH*, m), q seven (rad), all finite.
 
-    ``lin``, a stored linearization (:data:`LINEARIZATION_SIZE` floats), lets
-    the first step reuse its J# (:func:`_reusable`); every later step
-    linearizes afresh. The result carries the last linearization used (lin
-    itself if nothing was recomputed), or None when no lin was given."""
+    ``lin``, a stored linearization (:data:`LINEARIZATION_SIZE` finite
+    floats), is tracked: the first step reuses its J# (the chord step of
+    the module docstring) when :func:`_reusable`, and otherwise forms J# at
+    q explicitly, which the result carries as the new linearization. Every
+    other step, and every step of an untracked solve (lin None), solves its
+    own linearization. The result carries lin itself when the first step
+    formed no new one, None when untracked."""
     lower, upper = m.lower_list, m.upper_list
     max_step, clamp = params.max_step, params.clamp_to_limits
     R, p, frames = _forward_one(m, side, q)
     dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
-    keep = lin is not None
+    tracked = lin is not None
     converged = False
     iterations = 0
     w = 0.0
     while iterations < params.max_iterations:
         iterations += 1
         i, k = _null_space_push(m, q, params)
-        if iterations == 1 and _reusable(lin, q, params):
-            pinv, w = lin[_LIN_PINV], lin[_LIN_W]
-        else:
-            pinv, w = _pseudo_inverse(_jacobian(p, frames), params)
-            if keep:
-                lin = [*q, *pinv, w]
         # dθ = k + J#(dx − J k), which equals J# dx + (I − J# J) k; J k is
         # k times J's column i, at q.
-        if k:
-            dx = [e - k * c for e, c in zip(dx, _jacobian_column(p, frames, i))]
-        dq = _times(pinv, dx)
+        b = [e - k * c for e, c in zip(dx, _jacobian_column(p, frames, i))] if k else dx
+        if iterations > 1 or not tracked:
+            y, w = _damped_inverse_times(_jacobian(p, frames), [*b, 0.0], params)
+            dq = y.tolist()
+        elif _reusable(lin, q, params):
+            dq, w = _times(lin[_LIN_PINV], b), lin[_LIN_W]
+        else:
+            pinv, w = _damped_inverse_times(_jacobian(p, frames), _EYE6_PADDED, params)
+            pinv = pinv.ravel().tolist()
+            lin = [*q, *pinv, w]
+            dq = _times(pinv, b)
         dq[i] += k
-        largest = max(map(abs, dq))
-        if not math.isfinite(largest):  # an absurdly distant (finite) target
+        if not all(map(math.isfinite, dq)):  # an absurdly distant (finite) target
             break
+        largest = max(map(abs, dq))
         scale = max_step / largest if largest > max_step else 1.0
         if clamp:
             q = [
@@ -885,9 +899,10 @@ class ArmRequest(NamedTuple):
         (rad) and velocities (rad/s).
     previous_status: last tick's :class:`ArmStatus`.
     linearization: the J# this arm's last tick left (:attr:`ArmTick.linearization`,
-        :data:`LINEARIZATION_SIZE` floats; all zeros for none), which the
-        first step may reuse (:attr:`ArmIkParams.jacobian_reuse_rad`). None
-        linearizes at every step, exactly as :func:`solve_arm_ik`.
+        :data:`LINEARIZATION_SIZE` floats; all zeros, or any that are not
+        finite, for none), which the first step may reuse
+        (:attr:`ArmIkParams.jacobian_reuse_rad`). None linearizes at every
+        step, exactly as :func:`solve_arm_ik`.
     """
 
     side: str
@@ -909,9 +924,9 @@ class ArmTick(NamedTuple):
     status, engaged: as in :class:`ArmCommand`.
     ik_status: the :class:`IkStatus` of this tick's solve.
     linearization: what to pass as the next tick's
-        :attr:`ArmRequest.linearization`: the request's own object when its J#
-        was reused (or the target was not finite), a new list when this tick
-        linearized afresh; None when the request had none.
+        :attr:`ArmRequest.linearization`: a new list when the first step
+        formed J# afresh, else the request's own object (its J# reused, or a
+        non-finite target); None when the request had none.
     """
 
     q: list[float]
@@ -927,11 +942,14 @@ def arm_commands_tick(
 ) -> list[ArmTick]:
     """The arms' PD set-points for one control tick.
 
-    For each request this is exactly ``arm_command(mode, solve_arm_ik(side,
-    R_TH, p_TH, q_previous, params), q_previous, q_measured, v_measured, dt,
-    previous_status)``: the same steps, emergency modes and latching. It
-    takes and returns plain floats and builds no result dataclasses, whose
-    conversions and checks cost as much as the solve itself at 1 kHz.
+    For a request without a linearization this is exactly
+    ``arm_command(mode, solve_arm_ik(side, R_TH, p_TH, q_previous, params),
+    q_previous, q_measured, v_measured, dt, previous_status)``: the same
+    steps, emergency modes and latching. With one, the first step may reuse
+    its J# (see the module docstring), and the angles differ from those by
+    the chord step's residual, micrometres at the hand. It takes and returns
+    plain floats and builds no result dataclasses, whose conversions and
+    checks cost as much as the solve itself at 1 kHz.
     """
     if not dt > 0.0:
         raise ValueError(f"dt must be positive, got {dt!r}")
@@ -946,8 +964,11 @@ def arm_commands_tick(
         if len(r.q_measured) != 7 or len(r.v_measured) != 7:
             raise ValueError("q_measured and v_measured must be seven floats each")
         lin = r.linearization
-        if lin is not None and len(lin) != LINEARIZATION_SIZE:
-            raise ValueError(f"linearization must be {LINEARIZATION_SIZE} floats, got {len(lin)}")
+        if lin is not None:
+            if len(lin) != LINEARIZATION_SIZE:
+                raise ValueError(f"linearization must be {LINEARIZATION_SIZE} floats, got {len(lin)}")
+            if not math.isfinite(sum(lin)):  # a finite sum has no NaN or infinity in it
+                lin = _NO_LINEARIZATION
         target = _target_floats(r.R_TH, r.p_TH)
         if target is None:
             ik_status, q_solution = IkStatus.NON_FINITE_TARGET, q_prev

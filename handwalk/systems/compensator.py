@@ -10,7 +10,8 @@ Every millisecond it
    the pattern generator, so a new command reaches the arm joints on the next
    tick) by the Eq. 7 arm IK, computed from the dead-reckoned torso pose
    (each arm's J# is kept in state and reused while the arm stays within
-   0.01 rad of where it was computed: :mod:`handwalk.kinematics.arm_ik`),
+   ``jacobian_reuse_rad`` of where it was computed:
+   :mod:`handwalk.kinematics.arm_ik`),
 5. holds the result, the desired joint state [q_d; v_d] for the PD servos,
    in discrete state: the output has no direct feedthrough.
 
