@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from handwalk.kinematics import chain
-from handwalk.model import robot
-from handwalk.walking import bench
+from handwalk.model import robot, spec
+from handwalk.walking import bench, gait
 from handwalk.walking import fast_method as fm
 from handwalk.walking.gait import SIDES
+from handwalk.walking.zmp import GRAVITY
 from handwalk.walking.preview_control import preview_control
 from handwalk.walking.reference import REF, pack_reference
 
@@ -36,6 +37,39 @@ def test_zmp_error_falls_with_each_iteration(walk, online):
     assert e.size == 5
     assert np.all(np.diff(e) < 0.0), e
     assert e[0] > 0.03 and e[-1] < 1e-3
+
+
+def test_short_lead_leaves_only_the_start_mode():
+    """Three steps in place, the first weight shift 0.5 s after standing
+    still. The torso starts at rest, so the ZMP must first move away from the
+    stance foot (the LIPM's anticipation); no correction that holds the start
+    can remove that, but the loop keeps removing the rest: the returned error
+    is the start mode plus less than the 1 mm tolerance (6 mm when the loop
+    stopped on the largest error, after one correction), decaying like
+    e^{−t/√a}, so that after 1 s the multibody ZMP is within 1 mm of the
+    desired one. The start residual is the LIPM's own: of the same sign and
+    within 30 % of the ZMP excursion of the ZmpPlanner plan."""
+    left = gait.standing_footprint("l", 0.0, spec.HIP_Y, 0.0)
+    right = gait.standing_footprint("r", 0.0, -spec.HIP_Y, 0.0)
+    plan = gait.plan_steps(0.5, left, right, gait.walk_targets(3, 0.0, 0.0, "r", spec.HIP_Y), gait.GaitParams())
+    R_BH, p_BH = bench.bench_hand_offsets()
+    hands = fm.HandsOnWalkingFrame(plan, R_BH, p_BH)
+    stand = fm.standing_reference(left, right, hands, 0.0, plan.params)
+    ref, rep = fm.generate(plan, hands, stand, 0.0)
+    assert rep.iterations >= 3 and rep.zmp_error_correctable_max[rep.best_iteration] < 1e-3, rep
+    e = ref.p_zmp_desired - ref.p_zmp
+    t = ref.dt * np.arange(ref.num_samples)
+    d = np.linalg.norm(e, axis=1)
+    assert d[1] > 0.01 and d[(t > 1.0) & (t < t[-1])].max() < 1e-3
+    wb = fm.whole_body()
+    a = wb.zmp(*wb.link_poses(fm.rot_z(ref.yaw_T), ref.p_WT, ref.q), ref.dt).eq5_coefficient
+    k = int(round(0.5 / ref.dt))
+    decay = np.exp(-0.5 / np.sqrt(a[1 : k + 1].mean()))
+    assert abs(d[k + 1] / d[1] - decay) < 0.1 * decay
+    c_ddot = np.gradient(ref.comd_lipm, ref.dt, axis=0)
+    lipm_zmp = ref.com_lipm - fm.lipm_height(plan.params) / GRAVITY * c_ddot
+    lipm_excursion = ref.p_zmp_desired[1, 1] - lipm_zmp[1, 1]
+    assert 0.7 < e[1, 1] / lipm_excursion < 1.3, (e[1, 1], lipm_excursion)
 
 
 def test_online_pattern_follows_the_desired_zmp(online):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from handwalk.walking.tridiagonal import eq5_matrix, solve_tridiagonal, solve_zmp_correction
+from handwalk.walking.tridiagonal import eq5_matrix, solve_tridiagonal, solve_zmp_correction, start_mode
 
 DT = 0.005
 
@@ -62,6 +62,26 @@ def test_hold_initial_velocity_is_constrained_least_squares():
     # It decays like exp(−t/√a), the LIPM's stable mode: 2.5 % after 1 s.
     ratio = residual[200] / residual[0]
     assert abs(ratio - np.exp(-200 * DT / np.sqrt(0.074))) < 0.1 * ratio
+
+
+def test_start_mode_is_the_least_squares_residual():
+    """start_mode is exactly the ZMP residual that the correction holding the
+    initial state leaves, for x and y at once, with either end condition; and
+    the rest of the error is removed completely by that correction."""
+    rng = np.random.default_rng(3)
+    m1 = 300
+    a = 0.074 + 0.004 * np.cos(np.linspace(0, 9, m1))
+    e = rng.normal(scale=1e-3, size=(m1, 2))
+    for rest_at_end in (False, True):
+        x = solve_zmp_correction(a, e, DT, hold_initial_velocity=True, rest_at_end=rest_at_end)
+        acc = (x[2:] - 2 * x[1:-1] + x[:-2]) / DT**2
+        residual = e[1:-1] - (-a[1:-1, None] * acc + x[1:-1])
+        r = start_mode(a, e, DT, rest_at_end=rest_at_end)
+        assert np.all(r[0] == 0.0) and np.all(r[-1] == 0.0)
+        np.testing.assert_allclose(r[1:-1], residual, atol=1e-12)
+        x_rest = solve_zmp_correction(a, e - r, DT, hold_initial_velocity=True, rest_at_end=rest_at_end)
+        acc = (x_rest[2:] - 2 * x_rest[1:-1] + x_rest[:-2]) / DT**2
+        np.testing.assert_allclose(-a[1:-1, None] * acc + x_rest[1:-1], (e - r)[1:-1], atol=1e-12)
 
 
 def test_bad_arguments_raise():

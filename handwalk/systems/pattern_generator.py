@@ -37,7 +37,7 @@ CHECK_PERIOD_S = CONTROL_PERIOD_S
 @dataclasses.dataclass(frozen=True)
 class GenerationLog(CopiesAsItself):
     """Every generation so far: wall time (ms), start time of its window (s),
-    corrections applied, final largest ZMP error in the window (m); and
+    corrections applied, largest ZMP error of the returned trajectory (m); and
     failures (message per failed plan). Immutable, so it copies as itself."""
 
     wall_ms: tuple[float, ...] = ()
@@ -207,7 +207,7 @@ class WalkingPatternGenerator(LeafSystem):
             return EventStatus.Succeeded()
         wall_ms = (time.perf_counter() - wall0) * 1e3
         log = memory.log.appended(
-            wall_ms, reference.t0, report.iterations, min(report.zmp_error_max), report.arm_ik_ok
+            wall_ms, reference.t0, report.iterations, report.zmp_error_max[report.best_iteration], report.arm_ik_ok
         )
         new_memory.set_value(GeneratorMemory(reference, plan, log))
         return EventStatus.Succeeded()

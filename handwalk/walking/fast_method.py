@@ -12,8 +12,9 @@ fixed in world (Fig. 3(b)).
    trajectory is compared with the desired ZMP; Eq. 5, discretized by Eq. 6,
    is solved for the torso shift x^e in O(N) (:mod:`tridiagonal`), for x and
    y; the torso moves by x^e, and the IK is solved again. The loop stops when
-   the largest ZMP error is under the tolerance, when it stops falling, or
-   at the iteration limit. The error of every iteration is recorded.
+   the largest ZMP error is under the tolerance, when the part of it that a
+   correction can remove stops falling, or at the iteration limit. The error
+   of every iteration is recorded.
 
 Online use (:func:`generate`). Each new step plan starts a regeneration from
 the current reference, at the last reference sample at or before "now". The
@@ -51,7 +52,7 @@ from handwalk.model import robot, spec
 from handwalk.walking import gait
 from handwalk.walking.gait import SIDES, GaitParams, StepPlan, Footprint
 from handwalk.walking.reference import WalkingReference
-from handwalk.walking.tridiagonal import solve_zmp_correction
+from handwalk.walking.tridiagonal import solve_zmp_correction, start_mode
 from handwalk.walking.zmp import GRAVITY, whole_body
 
 DT = 0.005  # s, the reference sample period
@@ -333,6 +334,10 @@ class GenerationReport:
     zmp_error_max, zmp_error_rms: per iteration, starting with the initial
         trajectory (index 0), the largest and RMS distance between the
         multibody and the desired ZMP over the window (m).
+    zmp_error_correctable_max: per iteration, the largest distance left
+        after removing the start mode, which no correction can change
+        (m; see :func:`iterate_zmp`).
+    best_iteration: the iteration whose trajectory was returned.
     iterations: Eq. 5 corrections applied.
     wall_time_s: wall-clock time of the generation (s).
     num_samples: samples in the window.
@@ -342,6 +347,8 @@ class GenerationReport:
 
     zmp_error_max: tuple[float, ...]
     zmp_error_rms: tuple[float, ...]
+    zmp_error_correctable_max: tuple[float, ...]
+    best_iteration: int
     iterations: int
     wall_time_s: float
     num_samples: int
@@ -465,20 +472,34 @@ def iterate_zmp(
 
     Each pass computes the multibody ZMP; unless done, it solves Eq. 5/6 for
     x^e, shifts the torso, re-solves the legs in closed form and takes an
-    Eq. 7 step on each arm (:class:`ArmStep`). The loop ends when the largest
-    error is under ``params.tolerance``, when it fails to fall by 10 %, or
-    after ``max_iterations`` corrections; the best pass is returned.
+    Eq. 7 step on each arm (:class:`ArmStep`).
 
-    Returns ``(p_WT, q, zmp_result, errors_max, errors_rms, hand_error)``
-    with the per-pass errors in metres (index 0 = initial trajectory) and the
-    largest hand TCP position error (m) of the returned trajectory.
+    With ``hold_initial_velocity`` (online regeneration) part of the error
+    cannot be corrected: the start mode (:func:`tridiagonal.start_mode`), the
+    ZMP excursion that the torso's current state needs to enter the new plan,
+    decaying like e^{−t/√a} (√a ≈ 0.26 s) from the window start. It can be
+    centimetres when the first weight shift comes soon after the start, and
+    no correction removes it, so it would dominate the largest error and
+    hide the progress on the rest of the window. Progress is judged on the
+    correctable error, the error minus its start mode (the whole error when
+    the start is free). The loop ends when the largest error is under
+    ``params.tolerance``, when the largest correctable error is under it too
+    (what is left is the start mode), when the largest correctable error
+    fails to fall by 10 %, or after ``max_iterations`` corrections; the pass
+    with the smallest correctable error is returned.
+
+    Returns ``(p_WT, q, zmp_result, errors_max, errors_rms,
+    errors_correctable, best, hand_error)``: the per-pass largest and RMS
+    errors and largest correctable errors in metres (index 0 = initial
+    trajectory), the index of the returned pass, and the largest hand TCP
+    position error (m) of the returned trajectory.
     """
     wb = whole_body()
     arms = _arm_steps()
     dt = params.dt
     R_WT = rot_z(targets.yaw_T)
     n_max = params.max_iterations if max_iterations is None else max_iterations
-    errs_max, errs_rms = [], []
+    errs_max, errs_rms, errs_fix = [], [], []
     p_WT = p_WT.copy()
     q = q.copy()
     best = None
@@ -487,15 +508,17 @@ def iterate_zmp(
         res = wb.zmp(Rb, pb, dt)
         e = p_des - res.p_zmp
         emax, erms = _zmp_errors(e)
+        e_fix = e - start_mode(res.eq5_coefficient, e, dt, rest_at_end=True) if hold_initial_velocity else e
+        efix = _zmp_errors(e_fix)[0]
         errs_max.append(emax)
         errs_rms.append(erms)
-        if best is None or emax < best[0]:
-            best = (emax, p_WT.copy(), q.copy(), res, Rb, pb)
-        if emax < params.tolerance or len(errs_max) > n_max:
+        errs_fix.append(efix)
+        if best is None or efix < best[0]:
+            best = (efix, len(errs_fix) - 1, p_WT.copy(), q.copy(), res, Rb, pb)
+        if emax < params.tolerance or efix < params.tolerance or len(errs_max) > n_max:
             break
-        # The start-of-window residual of an online regeneration cannot be
-        # corrected away: stop when the error no longer falls.
-        if len(errs_max) >= 2 and emax > 0.9 * errs_max[-2]:
+        # Stop when a correction no longer removes what it can.
+        if len(errs_fix) >= 2 and efix > 0.9 * errs_fix[-2]:
             break
         xe = solve_zmp_correction(
             res.eq5_coefficient, e, dt, hold_initial_velocity=hold_initial_velocity, rest_at_end=True
@@ -506,12 +529,12 @@ def iterate_zmp(
             dq, _ = arms[k].step(Rb, pb, targets.R_WH[k], targets.p_WH[k], shift)
             q[:, robot.ARM[s]] += dq
         _solve_legs(p_WT, targets, q)
-    _, p_WT, q, res, Rb, pb = best
+    _, k_best, p_WT, q, res, Rb, pb = best
     hand_error = 0.0
     for k in range(2):
         _, p_H = arms[k].pose(Rb, pb)
         hand_error = max(hand_error, float(np.abs(p_H.T - targets.p_WH[k]).max()))
-    return p_WT, q, res, errs_max, errs_rms, hand_error
+    return p_WT, q, res, errs_max, errs_rms, errs_fix, k_best, hand_error
 
 
 def _offset_sources(
@@ -624,7 +647,9 @@ def generate(
     p_WT = np.column_stack([xy, targets.z_T])
     q, info = solve_whole_body(p_WT, targets, q0, params.arm_ik)
 
-    p_WT, q, res, errs_max, errs_rms, hand_error = iterate_zmp(p_WT, q, targets, p_des, params, hold_initial_velocity=True)
+    p_WT, q, res, errs_max, errs_rms, errs_fix, best, hand_error = iterate_zmp(
+        p_WT, q, targets, p_des, params, hold_initial_velocity=True
+    )
     # The arm IK's null-space term moves the redundant arms by a few µrad at
     # every solve; fade that difference out over 0.2 s so that the joint
     # angles too start exactly where the previous reference is. The
@@ -655,6 +680,8 @@ def generate(
     report = GenerationReport(
         zmp_error_max=tuple(errs_max),
         zmp_error_rms=tuple(errs_rms),
+        zmp_error_correctable_max=tuple(errs_fix),
+        best_iteration=best,
         iterations=len(errs_max) - 1,
         wall_time_s=time.perf_counter() - wall0,
         num_samples=N,

@@ -95,6 +95,56 @@ def eq5_matrix(a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.nda
     return -k, 1.0 + 2.0 * k, -k.copy()
 
 
+def _system(a, dt: float, rest_at_end: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The diagonals of T, the Eq. 5/6 matrix on the interior samples, with
+    the end row of ``rest_at_end`` (see :func:`solve_zmp_correction`)."""
+    lo, d, up = eq5_matrix(a, dt)
+    if rest_at_end:
+        # Row m−1 with x_m = x_{m−1}: −k x_{m−2} + (1 + k) x_{m−1}.
+        d = d.copy()
+        d[-1] = 1.0 - lo[-1]
+    return lo, d, up
+
+
+def _adjoint_of_first_row(lo: np.ndarray, d: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """u = T⁻ᵀ δ₁ on the interior samples: the one ZMP-error pattern that no
+    x^e with x^e_1 = 0 produces (T x ⟂ u for every such x, since uᵀT x = x^e_1)."""
+    unit = np.zeros(d.shape[0])
+    unit[0] = 1.0
+    # Tᵀ has the sub- and super-diagonals swapped (shifted by one).
+    lo_t = np.concatenate([[0.0], up[:-1]])
+    up_t = np.concatenate([lo[1:], [0.0]])
+    return solve_tridiagonal(lo_t, d, up_t, unit)
+
+
+def start_mode(a, zmp_error, dt: float, rest_at_end: bool = False) -> np.ndarray:
+    """The part of a ZMP error that a correction holding the initial state
+    (``hold_initial_velocity``) cannot remove, by Eq. 5/6.
+
+    With x^e_0 = x^e_1 = 0 every correction changes the ZMP by T x^e, which
+    is orthogonal to u = T⁻ᵀ δ₁. The least-squares correction therefore
+    leaves exactly the projection of the error on u, a pattern that decays
+    like e^{−t/√a} from the window start (see the module docstring): the
+    ZMP excursion the current state needs to enter the new plan. The rest of
+    the error, ``zmp_error − start_mode(...)``, is what the correction can
+    remove.
+
+    a, zmp_error, dt, rest_at_end: as for :func:`solve_zmp_correction`.
+    Returns the projection with the shape of ``zmp_error`` (m), zero at both
+    end samples (which carry no equation).
+    """
+    e = np.asarray(zmp_error, dtype=float)
+    lo, d, up = _system(a, dt, rest_at_end)
+    n = d.shape[0]
+    if e.shape[0] != n + 2 or e.ndim > 2:
+        raise ValueError(f"zmp_error must have {n + 2} samples like a, got shape {e.shape}")
+    u = _adjoint_of_first_row(lo, d, up)
+    beta = (u @ e[1:-1]) / (u @ u)
+    out = np.zeros_like(e)
+    out[1:-1] = np.multiply.outer(u, beta)
+    return out
+
+
 def solve_zmp_correction(
     a, zmp_error, dt: float, hold_initial_velocity: bool = False, rest_at_end: bool = False
 ) -> np.ndarray:
@@ -117,27 +167,18 @@ def solve_zmp_correction(
     Returns x^e with the shape of ``zmp_error`` (m), zero at both ends.
     """
     e = np.asarray(zmp_error, dtype=float)
-    lo, d, up = eq5_matrix(a, dt)
+    lo, d, up = _system(a, dt, rest_at_end)
     n = d.shape[0]
     if e.shape[0] != n + 2 or e.ndim > 2:
         raise ValueError(f"zmp_error must have {n + 2} samples like a, got shape {e.shape}")
     rhs = e[1:-1]
-    if rest_at_end:
-        # Row m−1 with x_m = x_{m−1}: −k x_{m−2} + (1 + k) x_{m−1}.
-        d = d.copy()
-        d[-1] = 1.0 - lo[-1]
     if not hold_initial_velocity:
         x = solve_tridiagonal(lo, d, up, rhs)
     else:
         if n < 2:
             raise ValueError("holding the initial velocity needs at least 4 samples")
         # x = T⁻¹(e − β u) with u = T⁻ᵀ δ₁, β chosen so that x₁ = 0.
-        unit = np.zeros(n)
-        unit[0] = 1.0
-        # Tᵀ has the sub- and super-diagonals swapped (shifted by one).
-        lo_t = np.concatenate([[0.0], up[:-1]])
-        up_t = np.concatenate([lo[1:], [0.0]])
-        u = solve_tridiagonal(lo_t, d, up_t, unit)
+        u = _adjoint_of_first_row(lo, d, up)
         cols = rhs if rhs.ndim == 2 else rhs[:, None]
         both = solve_tridiagonal(lo, d, up, np.column_stack([cols, u]))
         x_free, w = both[:, :-1], both[:, -1]
