@@ -2,7 +2,7 @@
 # the robot while the robot steps in place, the torso swaying as walking needs.
 name: fixed_hand
 description: "Sec. 7.1: right hand fixed in world while the robot steps in place 10 times"
-duration_s: 10.5
+duration_s: 11.5
 settle_s: 0.5
 seed: 2
 hand_command:
@@ -11,7 +11,7 @@ hand_command:
   emergency: {l: release, r: release}
 walking:
   enabled: true
-  start_s: 0.5
+  start_s: 1.5  # standing lead: the LIPM needs no ZMP excursion to start swaying (e^{-1.5 ω} ≈ 0.3 %)
   num_steps: 10
   step_length_m: 0.0
   first_swing: r

@@ -4,7 +4,7 @@
 # The pattern is then played open loop, and the robot falls.
 name: fixed_hand_model_error_no_feedback
 description: "Sec. 4: the same model error with the sensor feedback off: the robot falls"
-duration_s: 10.5
+duration_s: 11.5
 settle_s: 0.5
 seed: 4
 hand_command:
@@ -13,7 +13,7 @@ hand_command:
   emergency: {l: release, r: release}
 walking:
   enabled: true
-  start_s: 0.5
+  start_s: 1.5  # standing lead: the LIPM needs no ZMP excursion to start swaying (e^{-1.5 ω} ≈ 0.3 %)
   num_steps: 10
   step_length_m: 0.0
   first_swing: r

@@ -163,26 +163,28 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
     return out
 
 
-#: Pushes of the push sweep: world x force (N) on the torso for 0.1 s at
-#: 2 s, i.e. impulses of ±12 to 30 N·s, during fixed_hand's stepping.
+#: Pushes of the push sweep: world x force (N) on the torso for 0.1 s,
+#: 1.5 s into fixed_hand's stepping, i.e. impulses of ±12 to 30 N·s.
 SWEEP_PUSH_FORCES_N = (120.0, 200.0, 250.0, 300.0, -150.0, -250.0)
 
 
 def push_sweep(forces_n=SWEEP_PUSH_FORCES_N) -> dict:
-    """``fixed_hand`` (shortened to 6 s) pushed forward or backward at the
-    torso for 0.1 s at t = 2 s, with the compensator's feedback on and off:
-    per push, the outcome of :func:`_closed_loop_outcome`."""
+    """``fixed_hand`` (shortened to 4.5 s after its first step) pushed
+    forward or backward at the torso for 0.1 s, 1.5 s after its first step
+    began, with the compensator's feedback on and off: per push, the outcome
+    of :func:`_closed_loop_outcome`."""
     import dataclasses
 
     from handwalk.model.robot import diagrams_dir
     from handwalk.scenarios.schema import PushConfig, load_scenario
 
     base = load_scenario(diagrams_dir() / "fixed_hand.yaml")
-    out: dict = {"scenario": base.name, "push_time_s": 2.0, "push_duration_s": 0.1}
+    t_push = base.walking.start_s + 1.5
+    out: dict = {"scenario": base.name, "push_time_s": t_push, "push_duration_s": 0.1}
     for feedback in (True, False):
         rows = [
             {"force_x_n": f, "impulse_n_s": round(f * 0.1, 2), **_closed_loop_outcome(dataclasses.replace(
-                base, duration_s=6.0, push=PushConfig(time_s=2.0, duration_s=0.1, force_n=[f, 0.0, 0.0])
+                base, duration_s=t_push + 4.0, push=PushConfig(time_s=t_push, duration_s=0.1, force_n=[f, 0.0, 0.0])
             ), feedback)}
             for f in forces_n
         ]

@@ -90,7 +90,8 @@ def test_stand_writes_metrics_plot_and_an_offline_recording(tmp_path):
 def short_walk():
     """Ten steps in place with the right hand fixed in world (the paper's
     Sec. 7.1 experiment, ended just after the last touchdown)."""
-    s = _scenario("fixed_hand", duration_s=9.0, settle_s=0.5)
+    s = _scenario("fixed_hand", duration_s=10.0, settle_s=0.5)
+    assert s.walking.start_s + s.walking.num_steps * s.walking.period_s < s.duration_s
     assert s.walking.num_steps == 10
     return run_scenario(s, out_dir=None, record=False)
 

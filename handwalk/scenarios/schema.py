@@ -79,7 +79,10 @@ class WalkingConfig:
     planner chooses the footprints from the hand command).
 
     enabled: walk at all; otherwise the robot stands on a constant reference.
-    start_s: when the first step's double support begins (s).
+    start_s: when the first step's double support begins (s). The default
+        1.5 s of standing is a realistic lead: a LIPM at rest needs a ZMP
+        excursion of e^{−ω start_s} of the sway to start swaying, 0.3 % here
+        (0.5 s would need 15 %, which no Eq. 5 correction can remove).
     num_steps: how many steps.
     step_length_m: advance of the walking frame per step (m); 0 steps in place.
     turn_deg: heading change per step (deg), from step ``turn_from`` on.
@@ -90,7 +93,7 @@ class WalkingConfig:
     """
 
     enabled: bool = False
-    start_s: float = 0.5
+    start_s: float = 1.5
     num_steps: int = 10
     step_length_m: float = 0.0
     turn_deg: float = 0.0
