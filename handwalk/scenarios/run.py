@@ -174,8 +174,11 @@ def compute_metrics(scenario: Scenario, built: BuiltScenario, context, series: d
         metrics["pattern_generation_ms"] = {k: round(v, 2) if isinstance(v, float) else v
                                             for k, v in log.stats_ms().items()}
         if log.zmp_error_max:
-            # The generated pattern's own multibody ZMP error (worst window).
+            # The generated pattern's own multibody ZMP error (worst window),
+            # and what is left of it without the start mode of each window,
+            # which no correction that keeps the torso's current state removes.
             metrics["pattern_zmp_error_mm_max"] = round(max(log.zmp_error_max) * 1e3, 2)
+            metrics["pattern_zmp_error_correctable_mm_max"] = round(max(log.zmp_error_correctable_max) * 1e3, 2)
             metrics["pattern_arm_ik_failures"] = int(sum(not ok for ok in log.arm_ik_ok))
         if log.failures:
             metrics["pattern_generation_failures"] = len(log.failures)

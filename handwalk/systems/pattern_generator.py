@@ -37,13 +37,16 @@ CHECK_PERIOD_S = CONTROL_PERIOD_S
 @dataclasses.dataclass(frozen=True)
 class GenerationLog(CopiesAsItself):
     """Every generation so far: wall time (ms), start time of its window (s),
-    corrections applied, largest ZMP error of the returned trajectory (m); and
-    failures (message per failed plan). Immutable, so it copies as itself."""
+    corrections applied, largest ZMP error of the returned trajectory (m),
+    and the largest of it that a correction can remove (m: the error less
+    its start mode, see :func:`fast_method.iterate_zmp`); and failures
+    (message per failed plan). Immutable, so it copies as itself."""
 
     wall_ms: tuple[float, ...] = ()
     window_start_s: tuple[float, ...] = ()
     iterations: tuple[int, ...] = ()
     zmp_error_max: tuple[float, ...] = ()
+    zmp_error_correctable_max: tuple[float, ...] = ()
     arm_ik_ok: tuple[bool, ...] = ()
     failures: tuple[str, ...] = ()
 
@@ -52,7 +55,13 @@ class GenerationLog(CopiesAsItself):
         return len(self.wall_ms)
 
     def appended(
-        self, wall_ms: float, window_start_s: float, iterations: int, zmp_error_max: float, arm_ik_ok: bool = True
+        self,
+        wall_ms: float,
+        window_start_s: float,
+        iterations: int,
+        zmp_error_max: float,
+        zmp_error_correctable_max: float,
+        arm_ik_ok: bool = True,
     ) -> "GenerationLog":
         return dataclasses.replace(
             self,
@@ -60,6 +69,7 @@ class GenerationLog(CopiesAsItself):
             window_start_s=self.window_start_s + (window_start_s,),
             iterations=self.iterations + (iterations,),
             zmp_error_max=self.zmp_error_max + (zmp_error_max,),
+            zmp_error_correctable_max=self.zmp_error_correctable_max + (zmp_error_correctable_max,),
             arm_ik_ok=self.arm_ik_ok + (arm_ik_ok,),
         )
 
@@ -207,7 +217,12 @@ class WalkingPatternGenerator(LeafSystem):
             return EventStatus.Succeeded()
         wall_ms = (time.perf_counter() - wall0) * 1e3
         log = memory.log.appended(
-            wall_ms, reference.t0, report.iterations, report.zmp_error_max[report.best_iteration], report.arm_ik_ok
+            wall_ms,
+            reference.t0,
+            report.iterations,
+            report.zmp_error_max[report.best_iteration],
+            report.zmp_error_correctable_max[report.best_iteration],
+            report.arm_ik_ok,
         )
         new_memory.set_value(GeneratorMemory(reference, plan, log))
         return EventStatus.Succeeded()
