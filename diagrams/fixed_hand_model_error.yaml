@@ -1,11 +1,11 @@
 # Sec. 4: the simulated robot differs from the controllers' model. Every
-# link's centre of mass sits 6.8 cm further forward than the nominal model
+# link's centre of mass sits 7.0 cm further forward than the nominal model
 # says, so the pattern (planned on the nominal model) presses the ZMP toward
 # the toes. With the balance compensator's feedback the torso moves back and
 # the robot completes the run; fixed_hand_model_error_no_feedback.yaml is the
 # same run with the feedback switched off, and the robot falls.
 name: fixed_hand_model_error
-description: "Sec. 4: CoM 6.8 cm off the model; with sensor feedback the robot keeps stepping"
+description: "Sec. 4: CoM 7.0 cm off the model; with sensor feedback the robot keeps stepping"
 duration_s: 11.5
 settle_s: 0.5
 seed: 4
@@ -20,6 +20,6 @@ walking:
   step_length_m: 0.0
   first_swing: r
 model_error:
-  com_offset: [0.068, 0.0, 0.0]
+  com_offset: [0.07, 0.0, 0.0]
 compensator:
   feedback: true

@@ -1,5 +1,5 @@
 # Sec. 4, the control run: the same model error as fixed_hand_model_error.yaml
-# (every link's centre of mass 6.8 cm further forward than the controllers'
+# (every link's centre of mass 7.0 cm further forward than the controllers'
 # model says) with the balance compensator's sensor feedback switched off.
 # The pattern is then played open loop, and the robot falls.
 name: fixed_hand_model_error_no_feedback
@@ -18,6 +18,6 @@ walking:
   step_length_m: 0.0
   first_swing: r
 model_error:
-  com_offset: [0.068, 0.0, 0.0]
+  com_offset: [0.07, 0.0, 0.0]
 compensator:
   feedback: false

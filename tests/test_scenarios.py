@@ -103,6 +103,16 @@ def test_short_closed_loop_walk_completes_without_falling(short_walk):
     assert m["pattern_generation_ms"]["count"] == 10
 
 
+def test_every_generated_window_follows_the_desired_zmp_within_2_mm(short_walk):
+    """Sec. 3 online: with 1.5 s of standing before the first step, the
+    multibody ZMP of every generated window (Eq. 1 on the nominal model) is
+    within 2 mm of the desired ZMP, start residual included."""
+    m = short_walk.metrics
+    assert m["pattern_zmp_error_mm_max"] <= 2.0
+    assert m["pattern_zmp_error_correctable_mm_max"] <= 2.0
+    assert m["pattern_arm_ik_failures"] == 0
+
+
 def test_fixed_hand_stays_within_the_paper_bound_while_stepping(short_walk):
     """Sec. 7.1: the hand fixed in world while the robot steps. The paper's
     real robot oscillated 20-30 mm; our target is p2p ≤ 5 mm, RMS ≤ 2 mm."""
@@ -153,7 +163,7 @@ def test_a_hard_push_topples_the_standing_robot_and_the_fall_is_detected():
     ("fixed_hand_model_error_no_feedback", True),
 ])
 def test_model_error_pair(name, falls):
-    """Sec. 4: with every link's CoM 6.8 cm off the controllers' model the
+    """Sec. 4: with every link's CoM 7.0 cm off the controllers' model the
     robot completes its 10 steps only with the sensor feedback on."""
     m = run_scenario(_scenario(name), out_dir=None, record=False).metrics
     assert m["fell"] is falls
