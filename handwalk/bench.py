@@ -7,8 +7,8 @@ Three parts, each written into one ``bench.json``:
 - ``timing``: per-call costs of the 1 kHz kinematics, and the real-time
   factor and compensator tick cost of full scenario runs on this machine;
 - ``robustness``: the model-error experiment (Sec. 4) swept over the size of
-  the CoM error, and pushes on the torso while stepping, each with the
-  compensator's feedback on and off.
+  the CoM error, forward and sideways, and pushes on the torso while
+  stepping, each with the compensator's feedback on and off.
 
 Speed lives here, never in the tests.
 """
@@ -128,6 +128,23 @@ def _closed_loop_outcome(scenario, feedback: bool) -> dict:
 
 #: CoM offsets (m, +x, every link) of the robustness sweep.
 SWEEP_COM_OFFSETS_M = (0.0, 0.04, 0.06, 0.065, 0.068, 0.07, 0.072, 0.075, 0.08)
+#: CoM offsets (m, +y, every link) of the lateral sweep.
+SWEEP_LATERAL_OFFSETS_M = (0.02, 0.03, 0.04, 0.05)
+
+
+def _com_offset_rows(base, offsets_m, axis: int, feedback: bool) -> list[dict]:
+    """``base`` with every link's CoM moved by each offset (m) along world
+    axis ``axis`` (0 x, 1 y): one :func:`_closed_loop_outcome` row each."""
+    import dataclasses
+
+    rows = []
+    for d in offsets_m:
+        offset = [0.0, 0.0, 0.0]
+        offset[axis] = d
+        error = dataclasses.replace(base.model_error, com_offset=tuple(offset))
+        outcome = _closed_loop_outcome(dataclasses.replace(base, model_error=error), feedback)
+        rows.append({f"com_offset_{'xyz'[axis]}_m": d, **outcome})
+    return rows
 
 
 def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
@@ -137,20 +154,13 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
     whether the robot fell (and when), the hand error RMS and the smallest
     margin of the true CoP in the support polygon; and the offsets up to
     which each setting always survived, and always walked cleanly."""
-    import dataclasses
-
     from handwalk.model.robot import diagrams_dir
     from handwalk.scenarios.schema import load_scenario
 
     base = load_scenario(diagrams_dir() / "fixed_hand_model_error.yaml")
     out: dict = {"scenario": base.name, "com_offset_x_m": list(offsets_m)}
     for feedback in (True, False):
-        rows = [
-            {"com_offset_x_m": dx, **_closed_loop_outcome(dataclasses.replace(
-                base, model_error=dataclasses.replace(base.model_error, com_offset=(dx, 0.0, 0.0))
-            ), feedback)}
-            for dx in offsets_m
-        ]
+        rows = _com_offset_rows(base, offsets_m, 0, feedback)
         key = "feedback" if feedback else "no_feedback"
         out[key] = rows
         # The largest offsets up to which every run survived, and every run
@@ -160,6 +170,20 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
                           ("clean", lambda r: r["fell"] or r["steps"] != base.walking.num_steps)):
             first_bad = min((r["com_offset_x_m"] for r in rows if bad(r)), default=math.inf)
             out[f"{key}_{name}_up_to_m"] = max((dx for dx in offsets_m if dx < first_bad), default=None)
+    return out
+
+
+def lateral_sweep(offsets_m=SWEEP_LATERAL_OFFSETS_M) -> dict:
+    """The model error of :func:`robustness_sweep` sideways: every link's
+    CoM moved to the left by each offset, feedback on and off, one
+    :func:`_closed_loop_outcome` row each."""
+    from handwalk.model.robot import diagrams_dir
+    from handwalk.scenarios.schema import load_scenario
+
+    base = load_scenario(diagrams_dir() / "fixed_hand_model_error.yaml")
+    out: dict = {"scenario": base.name, "com_offset_y_m": list(offsets_m)}
+    for feedback in (True, False):
+        out["feedback" if feedback else "no_feedback"] = _com_offset_rows(base, offsets_m, 1, feedback)
     return out
 
 
@@ -204,6 +228,6 @@ def run_bench(out_dir: Path, only: str | None = None, repeats: int = TIMING_REPE
     if only in (None, "timing"):
         result["timing"] = {"kinematics": kinematics_timing(), "scenarios": scenario_timing(repeats=repeats)}
     if only in (None, "robustness"):
-        result["robustness"] = {**robustness_sweep(), "pushes": push_sweep()}
+        result["robustness"] = {**robustness_sweep(), "lateral": lateral_sweep(), "pushes": push_sweep()}
     write_json(Path(out_dir) / "bench.json", result)
     return result

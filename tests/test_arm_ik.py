@@ -594,7 +594,6 @@ def test_a_reused_pseudo_inverse_keeps_the_null_space_push_off_the_hand():
     hand stays within 25 µm (9 µm; the tolerance is 100 µm) where the exact
     iteration keeps it within 1 µm (0.06 µm), and the tick converges."""
     side = "r"
-    params = ArmIkParams()
     lower, upper = _limits(side)
     q0 = _nominal_arm(side)
     q0[2] = lower[2] + 0.05 * (upper[2] - lower[2])  # upper-arm yaw inside the band
