@@ -15,7 +15,7 @@ hand_command:
   emergency: {l: release, r: release}
 walking:
   enabled: true
-  start_s: 1.5  # standing lead: the LIPM needs no ZMP excursion to start swaying (e^{-1.5 ω} ≈ 0.3 %)
+  start_s: 1.5  # standing lead: the LIPM needs almost no ZMP excursion to start swaying (0.4 mm)
   num_steps: 10
   step_length_m: 0.0
   first_swing: r

@@ -188,12 +188,13 @@ def lateral_sweep(offsets_m=SWEEP_LATERAL_OFFSETS_M) -> dict:
 
 
 #: Pushes of the push sweep: world x force (N) on the torso for 0.1 s,
-#: 1.5 s into fixed_hand's stepping, i.e. impulses of ±12 to 30 N·s.
+#: 1.5 s into fixed_hand's stepping: impulses of 12 to 30 N·s forward, 15 and
+#: 25 N·s backward.
 SWEEP_PUSH_FORCES_N = (120.0, 200.0, 250.0, 300.0, -150.0, -250.0)
 
 
 def push_sweep(forces_n=SWEEP_PUSH_FORCES_N) -> dict:
-    """``fixed_hand`` (shortened to 4.5 s after its first step) pushed
+    """``fixed_hand`` (ended 4 s after the push) pushed
     forward or backward at the torso for 0.1 s, 1.5 s after its first step
     began, with the compensator's feedback on and off: per push, the outcome
     of :func:`_closed_loop_outcome`."""

@@ -95,3 +95,46 @@ def test_bad_arguments_raise():
         WalkingPatternGenerator(walk.left, walk.right, np.zeros(5))
     with pytest.raises(ValueError):
         FootstepListSource(walk, preview_steps=1)
+
+
+def test_the_log_reports_the_error_of_the_reference_it_returned(simulated):
+    """Each generation's logged ZMP error is that of the trajectory the
+    generator went on to hold (not the smallest over the passes): the
+    largest distance between its multibody ZMP and the desired one, over the
+    samples with a three-point stencil."""
+    walk, source, gen, gctx, history = simulated
+    log = gen.log(gctx)
+    held = []
+    for _, ref in history:
+        if not held or ref is not held[-1]:
+            held.append(ref)
+    generated = [ref for ref in held if ref.plan is not None]
+    assert len(generated) == log.count
+    for ref, logged in zip(generated, log.zmp_error_max):
+        e = (ref.p_zmp_desired - ref.p_zmp)[1:-1]
+        assert np.sqrt((e * e).sum(axis=1)).max() == pytest.approx(logged, rel=1e-12)
+
+
+def test_with_a_short_lead_the_log_reports_the_held_trajectory():
+    """With the first weight shift 0.5 s after standing still, the whole
+    error is dominated by the start mode and is not smallest on the pass the
+    loop returns (it judges passes on the correctable error): the log still
+    gives the error of the held reference."""
+    left, right = standing_footprint("l", 0.0, 0.09, 0.0), standing_footprint("r", 0.0, -0.09, 0.0)
+    walk = plan_steps(0.5, left, right, [("r", 0.0, -0.09, 0.0), ("l", 0.0, 0.09, 0.0), ("r", 0.0, -0.09, 0.0)])
+    R_BH, p_BH = bench_hand_offsets()
+    hands = pack_hands(R_BH[0], p_BH[0] + [0.05, 0, 0], R_BH[1], p_BH[1] + [0.05, 0, 0])
+    builder = DiagramBuilder()
+    source = builder.AddSystem(FootstepListSource(walk))
+    gen = builder.AddSystem(WalkingPatternGenerator(walk.left, walk.right, hands, walk.params))
+    command = builder.AddSystem(ConstantVectorSource(hands))
+    builder.Connect(source.get_output_port(), gen.step_plan_input())
+    builder.Connect(command.get_output_port(), gen.desired_hand_poses_input())
+    sim = Simulator(builder.Build())
+    sim.AdvanceTo(0.002)
+    gctx = gen.GetMyContextFromRoot(sim.get_context())
+    ref, log = gen.reference(gctx), gen.log(gctx)
+    assert log.count == 1
+    e = (ref.p_zmp_desired - ref.p_zmp)[1:-1]
+    assert np.sqrt((e * e).sum(axis=1)).max() == pytest.approx(log.zmp_error_max[0], rel=1e-12)
+    assert log.zmp_error_max[0] > 0.01 > 0.001 > log.zmp_error_correctable_max[0]

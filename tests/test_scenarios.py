@@ -163,10 +163,15 @@ def test_a_hard_push_topples_the_standing_robot_and_the_fall_is_detected():
     ("fixed_hand_model_error_no_feedback", True),
 ])
 def test_model_error_pair(name, falls):
-    """Sec. 4: with every link's CoM 7.0 cm off the controllers' model the
-    robot completes its 10 steps only with the sensor feedback on."""
-    m = run_scenario(_scenario(name), out_dir=None, record=False).metrics
+    """Sec. 4: with every link's CoM 7.0 cm off the controllers' model (one
+    error shared by the pair) the robot completes its 10 steps only with the
+    sensor feedback on; without it, it falls within a few steps of walking."""
+    s = _scenario(name)
+    assert s.model_error.com_offset == pytest.approx((0.07, 0.0, 0.0))
+    m = run_scenario(s, out_dir=None, record=False).metrics
     assert m["fell"] is falls
-    if not falls:
+    if falls:
+        assert s.walking.start_s < m["fall_time_s"] < s.walking.start_s + 6 * s.walking.period_s
+    else:
         assert m["steps"] == 10
         assert m["hand_error_mm"]["right"]["p2p"] <= 5.0

@@ -80,9 +80,10 @@ class WalkingConfig:
 
     enabled: walk at all; otherwise the robot stands on a constant reference.
     start_s: when the first step's double support begins (s). The default
-        1.5 s of standing is a realistic lead: a LIPM at rest needs a ZMP
-        excursion of e^{−ω start_s} of the sway to start swaying, 0.3 % here
-        (0.5 s would need 15 %, which no Eq. 5 correction can remove).
+        1.5 s of standing is a realistic lead: the ZMP excursion a LIPM at
+        rest needs to start swaying scales as e^{−ω start_s}, about 0.4 mm at
+        1.5 s against 18 mm at 0.5 s, and no Eq. 5 correction that keeps
+        the torso's current state can remove it.
     num_steps: how many steps.
     step_length_m: advance of the walking frame per step (m); 0 steps in place.
     turn_deg: heading change per step (deg), from step ``turn_from`` on.

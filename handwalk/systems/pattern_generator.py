@@ -37,7 +37,7 @@ CHECK_PERIOD_S = CONTROL_PERIOD_S
 @dataclasses.dataclass(frozen=True)
 class GenerationLog(CopiesAsItself):
     """Every generation so far: wall time (ms), start time of its window (s),
-    corrections applied, largest ZMP error of the returned trajectory (m),
+    corrections computed, largest ZMP error of the returned trajectory (m),
     and the largest of it that a correction can remove (m: the error less
     its start mode, see :func:`fast_method.iterate_zmp`); and failures
     (message per failed plan). Immutable, so it copies as itself."""

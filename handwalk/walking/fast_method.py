@@ -12,9 +12,9 @@ fixed in world (Fig. 3(b)).
    trajectory is compared with the desired ZMP; Eq. 5, discretized by Eq. 6,
    is solved for the torso shift x^e in O(N) (:mod:`tridiagonal`), for x and
    y; the torso moves by x^e, and the IK is solved again. The loop stops when
-   the largest ZMP error is under the tolerance, when the part of it that a
-   correction can remove stops falling, or at the iteration limit. The error
-   of every iteration is recorded.
+   the largest ZMP error, or the largest part of it that a correction can
+   remove, is under the tolerance, when that part stops falling, or at the
+   iteration limit. The error of every iteration is recorded.
 
 Online use (:func:`generate`). Each new step plan starts a regeneration from
 the current reference, at the last reference sample at or before "now". The
@@ -28,8 +28,8 @@ both plans agree (the step plans differ only two steps ahead, e^{−ωΔt} ≈
 0.3 % later), so the initial trajectory already carries the corrections of
 the previous generation and its ZMP error is small where it matters. The
 corrections keep x^e = 0 at the first two samples (position and velocity of
-the torso are unchanged, see :func:`tridiagonal.solve_zmp_correction`) and at
-the last one (the plan ends at rest).
+the torso are unchanged, see :func:`tridiagonal.solve_zmp_correction`) and
+bring the torso to rest at the end (the plan ends at rest).
 """
 
 from __future__ import annotations
@@ -68,7 +68,8 @@ class FastMethodParams:
 
     dt: sample period (s).
     max_iterations: limit of Eq. 5 corrections per generation.
-    tolerance: stop when the largest ZMP error is below this (m).
+    tolerance: stop when the largest ZMP error, or its largest correctable
+        part (see :func:`iterate_zmp`), is below this (m).
     lipm_R: control weight of the ZmpPlanner LIPM initial guess (its
         default 0.1 tracks the ZMP poorly, DESIGN.md).
     lipm_height: CoM height of the LIPM (m); None for the nominal posture's.
@@ -335,10 +336,12 @@ class GenerationReport:
         trajectory (index 0), the largest and RMS distance between the
         multibody and the desired ZMP over the window (m).
     zmp_error_correctable_max: per iteration, the largest distance left
-        after removing the start mode, which no correction can change
-        (m; see :func:`iterate_zmp`).
+        after removing the start mode, which no correction can change in
+        Eq. 5's linear model (m; see :func:`iterate_zmp`; on the multibody
+        model the start mode drifts by about a millimetre over the passes).
     best_iteration: the iteration whose trajectory was returned.
-    iterations: Eq. 5 corrections applied.
+    iterations: Eq. 5 corrections computed (the returned trajectory carries
+        ``best_iteration`` of them).
     wall_time_s: wall-clock time of the generation (s).
     num_samples: samples in the window.
     hand_error_max: largest hand TCP position error of the arm IK (m).
@@ -477,7 +480,7 @@ def iterate_zmp(
     With ``hold_initial_velocity`` (online regeneration) part of the error
     cannot be corrected: the start mode (:func:`tridiagonal.start_mode`), the
     ZMP excursion that the torso's current state needs to enter the new plan,
-    decaying like e^{−t/√a} (√a ≈ 0.26 s) from the window start. It can be
+    decaying like e^{−t/√a} (√a ≈ 0.27 s) from the window start. It can be
     centimetres when the first weight shift comes soon after the start, and
     no correction removes it, so it would dominate the largest error and
     hide the progress on the rest of the window. Progress is judged on the

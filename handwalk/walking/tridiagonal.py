@@ -123,7 +123,9 @@ def start_mode(a, zmp_error, dt: float, rest_at_end: bool = False) -> np.ndarray
 
     With x^e_0 = x^e_1 = 0 every correction changes the ZMP by T x^e, which
     is orthogonal to u = T⁻ᵀ δ₁. The least-squares correction therefore
-    leaves exactly the projection of the error on u, a pattern that decays
+    leaves exactly the projection of the error on u (in this linear model;
+    on the multibody model the start mode drifts by about a millimetre from
+    pass to pass), a pattern that decays
     like e^{−t/√a} from the window start (see the module docstring): the
     ZMP excursion the current state needs to enter the new plan. The rest of
     the error, ``zmp_error − start_mode(...)``, is what the correction can
