@@ -21,9 +21,9 @@ def _short_walk():
     return plan_steps(1.6, left, right, targets)
 
 
-@pytest.fixture(scope="module")
-def simulated():
-    walk = _short_walk()
+def _generator_rig(walk):
+    """The footstep list of ``walk`` feeding a generator, constant hands in
+    reach: (simulator, source, generator)."""
     R_BH, p_BH = bench_hand_offsets()
     hands = pack_hands(R_BH[0], p_BH[0] + [0.05, 0, 0], R_BH[1], p_BH[1] + [0.05, 0, 0])
     builder = DiagramBuilder()
@@ -32,8 +32,13 @@ def simulated():
     command = builder.AddSystem(ConstantVectorSource(hands))
     builder.Connect(source.get_output_port(), gen.step_plan_input())
     builder.Connect(command.get_output_port(), gen.desired_hand_poses_input())
-    diagram = builder.Build()
-    sim = Simulator(diagram)
+    return Simulator(builder.Build()), source, gen
+
+
+@pytest.fixture(scope="module")
+def simulated():
+    walk = _short_walk()
+    sim, source, gen = _generator_rig(walk)
     ctx = sim.get_mutable_context()
     gctx = gen.GetMyContextFromRoot(ctx)
     # Step tick by tick around every plan change and record the reference.
@@ -122,15 +127,7 @@ def test_with_a_short_lead_the_log_reports_the_held_trajectory():
     gives the error of the held reference."""
     left, right = standing_footprint("l", 0.0, 0.09, 0.0), standing_footprint("r", 0.0, -0.09, 0.0)
     walk = plan_steps(0.5, left, right, [("r", 0.0, -0.09, 0.0), ("l", 0.0, 0.09, 0.0), ("r", 0.0, -0.09, 0.0)])
-    R_BH, p_BH = bench_hand_offsets()
-    hands = pack_hands(R_BH[0], p_BH[0] + [0.05, 0, 0], R_BH[1], p_BH[1] + [0.05, 0, 0])
-    builder = DiagramBuilder()
-    source = builder.AddSystem(FootstepListSource(walk))
-    gen = builder.AddSystem(WalkingPatternGenerator(walk.left, walk.right, hands, walk.params))
-    command = builder.AddSystem(ConstantVectorSource(hands))
-    builder.Connect(source.get_output_port(), gen.step_plan_input())
-    builder.Connect(command.get_output_port(), gen.desired_hand_poses_input())
-    sim = Simulator(builder.Build())
+    sim, _, gen = _generator_rig(walk)
     sim.AdvanceTo(0.002)
     gctx = gen.GetMyContextFromRoot(sim.get_context())
     ref, log = gen.reference(gctx), gen.log(gctx)
