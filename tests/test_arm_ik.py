@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -397,9 +398,10 @@ def test_ok_command_feeds_forward_the_velocity_within_limits():
 
 def test_the_tick_entry_point_equals_solve_then_command():
     """arm_commands_tick gives, arm by arm, exactly arm_command of
-    solve_arm_ik: same angles, velocities, status and engagement, for
-    reachable, out-of-reach and NaN targets, both modes and both previous
-    statuses, and broken encoders."""
+    solve_arm_ik (with recovery_iterations steps during an emergency): same
+    angles, velocities, status and engagement, for reachable, out-of-reach
+    and NaN targets, both modes and all previous statuses, and broken
+    encoders."""
     rng = np.random.default_rng(7)
     params = ArmIkParams()
     for trial in range(200):
@@ -419,7 +421,9 @@ def test_the_tick_entry_point_equals_solve_then_command():
                 q_meas[2] = np.nan
             mode = list(EmergencyMode)[(trial // 4) % 2]
             status = list(ArmStatus)[trial % 3]
-            sol = solve_arm_ik(side, R, p, q_prev, params)
+            # During an emergency the tick only probes, with fewer steps.
+            probe = dataclasses.replace(params, max_iterations=params.recovery_iterations)
+            sol = solve_arm_ik(side, R, p, q_prev, params if status == ArmStatus.OK else probe)
             expected.append((sol.status, arm_command(mode, sol, q_prev, q_meas, v_meas, DT, status)))
             requests.append(ArmRequest(side, mode, R.ravel().tolist(), p.tolist(), q_prev.tolist(),
                                        q_meas.tolist(), v_meas.tolist(), status))
@@ -639,3 +643,40 @@ def test_after_a_reused_first_step_every_step_linearizes_afresh(monkeypatch):
     assert np.linalg.norm(p - target) < params.position_tolerance
     assert _rotation_error(R, R0) < params.rotation_tolerance
     np.testing.assert_allclose(s.q, exact.q, atol=1e-3)
+
+
+def test_an_emergency_tick_only_probes_with_a_bounded_cost_and_jump(monkeypatch):
+    """While the arm is in an emergency each tick solves with
+    recovery_iterations steps from the held posture: a target beyond reach
+    costs that many linear solves (not max_iterations), and the emergency
+    clears only for a target those steps reach, so the recovery jump is at
+    most recovery_iterations · max_step per joint."""
+    from handwalk.kinematics import arm_ik
+
+    side = "r"
+    params = ArmIkParams()
+    q0 = _nominal_arm(side)
+    R0, p0 = chain.arm_chain(side).forward(q0)
+    solves = []
+    real = arm_ik._damped_inverse_times
+    monkeypatch.setattr(arm_ik, "_damped_inverse_times", lambda *a: solves.append(1) or real(*a))
+
+    def tick(p, status):
+        solves.clear()
+        q = q0.tolist()
+        request = ArmRequest(side, EmergencyMode.RELEASE, R0.ravel().tolist(), list(p), q, q, [0.0] * 7, status)
+        return arm_commands_tick([request], DT, params)[0], len(solves)
+
+    far = p0 + [1.0, 0.0, 0.0]
+    (ok_tick, ok_solves), (held, held_solves) = tick(far, ArmStatus.OK), tick(far, ArmStatus.RELEASED)
+    assert ok_tick.status == held.status == ArmStatus.RELEASED
+    assert ok_solves == params.max_iterations and held_solves == params.recovery_iterations
+    # A target 12 cm away takes more than two 0.2 rad steps: it stays an
+    # emergency from the held posture, though the normal iteration reaches it.
+    jump = p0 + [0.0, 0.0, 0.12]
+    assert solve_arm_ik(side, R0, jump, q0, params).ok
+    assert tick(jump, ArmStatus.RELEASED)[0].status == ArmStatus.RELEASED
+    near = p0 + [0.0, 0.0, 0.01]
+    back, _ = tick(near, ArmStatus.RELEASED)
+    assert back.status == ArmStatus.OK
+    assert np.abs(np.array(back.q) - q0).max() <= params.recovery_iterations * params.max_step

@@ -167,6 +167,11 @@ class ArmIkParams:
     null_space_band: β, the normalized margin below which k acts (0 to 0.5).
     clamp_to_limits: clamp every step to the joint limits.
     max_step: largest change of any joint in one step (rad).
+    recovery_iterations: on the control tick (:func:`arm_commands_tick`),
+        steps per tick while the arm is in an emergency, where each tick's
+        solve only probes whether the target is reachable again from the
+        held posture. It bounds both the cost of such a tick and the jump on
+        recovery, to ``recovery_iterations · max_step`` per joint.
     jacobian_reuse_rad: on the control tick (:func:`arm_commands_tick` with a
         stored linearization), the first step of a tick may reuse the stored
         J# while no joint has moved more than this (rad) from where it was
@@ -183,11 +188,14 @@ class ArmIkParams:
     null_space_band: float = 0.15
     clamp_to_limits: bool = True
     max_step: float = 0.2
+    recovery_iterations: int = 2
     jacobian_reuse_rad: float = 0.01
 
     def __post_init__(self):
-        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
-            raise ValueError(f"max_iterations must be an int >= 1, got {self.max_iterations!r}")
+        for name in ("max_iterations", "recovery_iterations"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
         for name in ("position_tolerance", "rotation_tolerance", "damping_onset", "max_step"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
@@ -840,8 +848,9 @@ def arm_command(
     because the caller passes ``ArmCommand.q`` as the next q_start: during
     RELEASE that is the held posture, during LIMP the measured one. A target
     that stays out of reach from there keeps the arm in its emergency, and on
-    recovery the command moves by at most ``max_iterations · max_step`` per
-    joint in one tick.
+    recovery the command moves by at most n · max_step per joint in one tick,
+    for a solve of n steps: :func:`arm_commands_tick` solves with
+    ``recovery_iterations`` steps during an emergency.
 
     Neither branch produces a NaN.
     """
@@ -937,15 +946,23 @@ class ArmTick(NamedTuple):
     linearization: Sequence[float] | None = None
 
 
+@functools.cache
+def _recovery_params(params: ArmIkParams) -> ArmIkParams:
+    """``params`` as an emergency tick solves with them."""
+    return dataclasses.replace(params, max_iterations=min(params.recovery_iterations, params.max_iterations))
+
+
 def arm_commands_tick(
     requests: Sequence[ArmRequest], dt: float, params: ArmIkParams = ArmIkParams()
 ) -> list[ArmTick]:
     """The arms' PD set-points for one control tick.
 
     For a request without a linearization this is exactly
-    ``arm_command(mode, solve_arm_ik(side, R_TH, p_TH, q_previous, params),
+    ``arm_command(mode, solve_arm_ik(side, R_TH, p_TH, q_previous, params'),
     q_previous, q_measured, v_measured, dt, previous_status)``: the same
-    steps, emergency modes and latching. With one, the first step may reuse
+    steps, emergency modes and latching, where params' is params itself
+    while the previous status is OK and params with ``max_iterations =
+    recovery_iterations`` during an emergency (:attr:`ArmIkParams.recovery_iterations`). With one, the first step may reuse
     its J# (see the module docstring), and the angles differ from those by
     the chord step's residual, micrometres at the hand. It takes and returns
     plain floats and builds no result dataclasses, whose conversions and
@@ -973,7 +990,8 @@ def arm_commands_tick(
         if target is None:
             ik_status, q_solution = IkStatus.NON_FINITE_TARGET, q_prev
         else:
-            s = _solve_one(m, r.side, target[0], target[1], q_prev, params, lin)
+            p = params if r.previous_status == ArmStatus.OK else _recovery_params(params)
+            s = _solve_one(m, r.side, target[0], target[1], q_prev, p, lin)
             ik_status, q_solution, lin = s.status, s.q, s.linearization
         q, v, status, engaged = _command(
             r.mode, m, ik_status == IkStatus.CONVERGED, q_solution, q_prev, r.q_measured, r.v_measured,
