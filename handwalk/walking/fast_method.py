@@ -52,7 +52,7 @@ from handwalk.model import robot, spec
 from handwalk.walking import gait
 from handwalk.walking.gait import SIDES, GaitParams, StepPlan, Footprint
 from handwalk.walking.reference import WalkingReference
-from handwalk.walking.tridiagonal import solve_zmp_correction, start_mode
+from handwalk.walking.tridiagonal import correction_holding_start, solve_zmp_correction
 from handwalk.walking.zmp import GRAVITY, whole_body
 
 DT = 0.005  # s, the reference sample period
@@ -511,8 +511,12 @@ def iterate_zmp(
         res = wb.zmp(Rb, pb, dt)
         e = p_des - res.p_zmp
         emax, erms = _zmp_errors(e)
-        e_fix = e - start_mode(res.eq5_coefficient, e, dt, rest_at_end=True) if hold_initial_velocity else e
-        efix = _zmp_errors(e_fix)[0]
+        if hold_initial_velocity:
+            # The correction, and the start mode it cannot remove, from one solve.
+            xe, mode = correction_holding_start(res.eq5_coefficient, e, dt, rest_at_end=True)
+            efix = _zmp_errors(e - mode)[0]
+        else:
+            xe, efix = None, emax  # solved below, if a correction is due
         errs_max.append(emax)
         errs_rms.append(erms)
         errs_fix.append(efix)
@@ -523,9 +527,8 @@ def iterate_zmp(
         # Stop when a correction no longer removes what it can.
         if len(errs_fix) >= 2 and efix > 0.9 * errs_fix[-2]:
             break
-        xe = solve_zmp_correction(
-            res.eq5_coefficient, e, dt, hold_initial_velocity=hold_initial_velocity, rest_at_end=True
-        )
+        if xe is None:
+            xe = solve_zmp_correction(res.eq5_coefficient, e, dt, rest_at_end=True)
         p_WT[:, :2] += xe
         shift = np.column_stack([xe, np.zeros(xe.shape[0])])
         for k, s in enumerate(SIDES):

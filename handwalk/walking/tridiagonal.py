@@ -117,6 +117,60 @@ def _adjoint_of_first_row(lo: np.ndarray, d: np.ndarray, up: np.ndarray) -> np.n
     return solve_tridiagonal(lo_t, d, up_t, unit)
 
 
+def _interior(a, zmp_error, dt: float, rest_at_end: bool):
+    """The checked ZMP error (m), the diagonals of T (with the end row of
+    ``rest_at_end``) and the error at the interior samples, where the
+    equations are."""
+    e = np.asarray(zmp_error, dtype=float)
+    lo, d, up = _system(a, dt, rest_at_end)
+    n = d.shape[0]
+    if e.shape[0] != n + 2 or e.ndim > 2:
+        raise ValueError(f"zmp_error must have {n + 2} samples like a, got shape {e.shape}")
+    return e, (lo, d, up), e[1:-1]
+
+
+def _on_samples(e: np.ndarray, interior: np.ndarray, rest_at_end: bool = False) -> np.ndarray:
+    """``interior`` (the samples 1..m−1) on all samples, with the shape of
+    ``e``: zero at the first, and at the last zero or, ``rest_at_end``, the
+    value before it."""
+    out = np.zeros_like(e)
+    out[1:-1] = interior
+    if rest_at_end:
+        out[-1] = out[-2]
+    return out
+
+
+def _held_start(T, rhs) -> tuple[np.ndarray, np.ndarray]:
+    """The interior x^e of the least-squares correction with x^e_1 = 0 (as
+    well as x^e_0 = 0), and the ZMP residual it leaves, the start mode β u:
+    x = T⁻¹(e − β u) with u = T⁻ᵀ δ₁, and β chosen so that x₁ = 0, which is
+    β = uᵀe / uᵀu, the projection of e on u."""
+    lo, d, up = T
+    if d.shape[0] < 2:
+        raise ValueError("holding the initial velocity needs at least 4 samples")
+    u = _adjoint_of_first_row(lo, d, up)
+    cols = rhs if rhs.ndim == 2 else rhs[:, None]
+    both = solve_tridiagonal(lo, d, up, np.column_stack([cols, u]))
+    x_free, w = both[:, :-1], both[:, -1]
+    beta = x_free[0] / w[0]
+    x = x_free - np.outer(w, beta)
+    x[0] = 0.0  # exactly, not to rounding
+    mode = np.outer(u, beta)
+    if rhs.ndim == 1:
+        x, mode = x[:, 0], mode[:, 0]
+    return x, mode
+
+
+def correction_holding_start(a, zmp_error, dt: float, rest_at_end: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`solve_zmp_correction` with ``hold_initial_velocity``, and the
+    start mode it leaves (:func:`start_mode`), from one factorization: the
+    pair an online regeneration needs at every pass. Both have the shape of
+    ``zmp_error`` (m)."""
+    e, T, rhs = _interior(a, zmp_error, dt, rest_at_end)
+    x, mode = _held_start(T, rhs)
+    return _on_samples(e, x, rest_at_end), _on_samples(e, mode)
+
+
 def start_mode(a, zmp_error, dt: float, rest_at_end: bool = False) -> np.ndarray:
     """The part of a ZMP error that a correction holding the initial state
     (``hold_initial_velocity``) cannot remove, by Eq. 5/6.
@@ -125,26 +179,16 @@ def start_mode(a, zmp_error, dt: float, rest_at_end: bool = False) -> np.ndarray
     is orthogonal to u = T⁻ᵀ δ₁. The least-squares correction therefore
     leaves exactly the projection of the error on u (in this linear model;
     on the multibody model the start mode drifts by about a millimetre from
-    pass to pass), a pattern that decays
-    like e^{−t/√a} from the window start (see the module docstring): the
-    ZMP excursion the current state needs to enter the new plan. The rest of
-    the error, ``zmp_error − start_mode(...)``, is what the correction can
-    remove.
+    pass to pass), a pattern that decays like e^{−t/√a} from the window
+    start (see the module docstring): the ZMP excursion the current state
+    needs to enter the new plan. The rest of the error,
+    ``zmp_error − start_mode(...)``, is what the correction can remove.
 
     a, zmp_error, dt, rest_at_end: as for :func:`solve_zmp_correction`.
     Returns the projection with the shape of ``zmp_error`` (m), zero at both
     end samples (which carry no equation).
     """
-    e = np.asarray(zmp_error, dtype=float)
-    lo, d, up = _system(a, dt, rest_at_end)
-    n = d.shape[0]
-    if e.shape[0] != n + 2 or e.ndim > 2:
-        raise ValueError(f"zmp_error must have {n + 2} samples like a, got shape {e.shape}")
-    u = _adjoint_of_first_row(lo, d, up)
-    beta = (u @ e[1:-1]) / (u @ u)
-    out = np.zeros_like(e)
-    out[1:-1] = np.multiply.outer(u, beta)
-    return out
+    return correction_holding_start(a, zmp_error, dt, rest_at_end)[1]
 
 
 def solve_zmp_correction(
@@ -168,29 +212,7 @@ def solve_zmp_correction(
 
     Returns x^e with the shape of ``zmp_error`` (m), zero at both ends.
     """
-    e = np.asarray(zmp_error, dtype=float)
-    lo, d, up = _system(a, dt, rest_at_end)
-    n = d.shape[0]
-    if e.shape[0] != n + 2 or e.ndim > 2:
-        raise ValueError(f"zmp_error must have {n + 2} samples like a, got shape {e.shape}")
-    rhs = e[1:-1]
-    if not hold_initial_velocity:
-        x = solve_tridiagonal(lo, d, up, rhs)
-    else:
-        if n < 2:
-            raise ValueError("holding the initial velocity needs at least 4 samples")
-        # x = T⁻¹(e − β u) with u = T⁻ᵀ δ₁, β chosen so that x₁ = 0.
-        u = _adjoint_of_first_row(lo, d, up)
-        cols = rhs if rhs.ndim == 2 else rhs[:, None]
-        both = solve_tridiagonal(lo, d, up, np.column_stack([cols, u]))
-        x_free, w = both[:, :-1], both[:, -1]
-        beta = x_free[0] / w[0]
-        x = x_free - np.outer(w, beta)
-        x[0] = 0.0  # exactly, not to rounding
-        if rhs.ndim == 1:
-            x = x[:, 0]
-    out = np.zeros_like(e)
-    out[1:-1] = x
-    if rest_at_end:
-        out[-1] = out[-2]
-    return out
+    if hold_initial_velocity:
+        return correction_holding_start(a, zmp_error, dt, rest_at_end)[0]
+    e, (lo, d, up), rhs = _interior(a, zmp_error, dt, rest_at_end)
+    return _on_samples(e, solve_tridiagonal(lo, d, up, rhs), rest_at_end)
