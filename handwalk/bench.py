@@ -147,20 +147,22 @@ def _com_offset_rows(base, offsets_m, axis: int, feedback: bool) -> list[dict]:
     return rows
 
 
-def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
+def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M, axis: int = 0) -> dict:
     """Sec. 4 as a curve rather than one pair: ``fixed_hand_model_error``
-    with every link's CoM moved forward by each offset, run with the
-    compensator's feedback on and off. Reports, per offset and setting,
-    whether the robot fell (and when), the hand error RMS and the smallest
-    margin of the true CoP in the support polygon; and the offsets up to
-    which each setting always survived, and always walked cleanly."""
+    with every link's CoM moved by each offset along world axis ``axis``
+    (0 forward, 1 to the left), run with the compensator's feedback on and
+    off. Reports, per offset and setting, whether the robot fell (and when),
+    the hand error RMS and the smallest margin of the true CoP in the
+    support polygon; and the offsets up to which each setting always
+    survived, and always walked cleanly."""
     from handwalk.model.robot import diagrams_dir
     from handwalk.scenarios.schema import load_scenario
 
     base = load_scenario(diagrams_dir() / "fixed_hand_model_error.yaml")
-    out: dict = {"scenario": base.name, "com_offset_x_m": list(offsets_m)}
+    key_offset = f"com_offset_{'xyz'[axis]}_m"
+    out: dict = {"scenario": base.name, key_offset: list(offsets_m)}
     for feedback in (True, False):
-        rows = _com_offset_rows(base, offsets_m, 0, feedback)
+        rows = _com_offset_rows(base, offsets_m, axis, feedback)
         key = "feedback" if feedback else "no_feedback"
         out[key] = rows
         # The largest offsets up to which every run survived, and every run
@@ -168,22 +170,8 @@ def robustness_sweep(offsets_m=SWEEP_COM_OFFSETS_M) -> dict:
         # a fall is luck, not margin.
         for name, bad in (("survives", lambda r: r["fell"]),
                           ("clean", lambda r: r["fell"] or r["steps"] != base.walking.num_steps)):
-            first_bad = min((r["com_offset_x_m"] for r in rows if bad(r)), default=math.inf)
-            out[f"{key}_{name}_up_to_m"] = max((dx for dx in offsets_m if dx < first_bad), default=None)
-    return out
-
-
-def lateral_sweep(offsets_m=SWEEP_LATERAL_OFFSETS_M) -> dict:
-    """The model error of :func:`robustness_sweep` sideways: every link's
-    CoM moved to the left by each offset, feedback on and off, one
-    :func:`_closed_loop_outcome` row each."""
-    from handwalk.model.robot import diagrams_dir
-    from handwalk.scenarios.schema import load_scenario
-
-    base = load_scenario(diagrams_dir() / "fixed_hand_model_error.yaml")
-    out: dict = {"scenario": base.name, "com_offset_y_m": list(offsets_m)}
-    for feedback in (True, False):
-        out["feedback" if feedback else "no_feedback"] = _com_offset_rows(base, offsets_m, 1, feedback)
+            first_bad = min((r[key_offset] for r in rows if bad(r)), default=math.inf)
+            out[f"{key}_{name}_up_to_m"] = max((d for d in offsets_m if d < first_bad), default=None)
     return out
 
 
@@ -229,6 +217,10 @@ def run_bench(out_dir: Path, only: str | None = None, repeats: int = TIMING_REPE
     if only in (None, "timing"):
         result["timing"] = {"kinematics": kinematics_timing(), "scenarios": scenario_timing(repeats=repeats)}
     if only in (None, "robustness"):
-        result["robustness"] = {**robustness_sweep(), "lateral": lateral_sweep(), "pushes": push_sweep()}
+        result["robustness"] = {
+            **robustness_sweep(),
+            "lateral": robustness_sweep(SWEEP_LATERAL_OFFSETS_M, axis=1),
+            "pushes": push_sweep(),
+        }
     write_json(Path(out_dir) / "bench.json", result)
     return result
