@@ -157,7 +157,6 @@ def pack_reference(p_WT, yaw_T, p_WFl, yaw_l, p_WFr, yaw_r, zmp_xy, support) -> 
     return v
 
 
-
 class ConstantBalanceReference(CopiesAsItself):
     """A reference that stands still: :meth:`balance_sample` gives the same
     :class:`REF` vector at every time. What the compensator tracks while
@@ -175,6 +174,7 @@ class ConstantBalanceReference(CopiesAsItself):
     def balance_sample(self, t: float) -> list[float]:
         """The :class:`REF` vector (a fresh list), whatever ``t`` (s)."""
         return self._row[:]
+
 
 def _balance_columns() -> list[int]:
     """Columns of the packed row that make a :class:`REF` vector, in order
@@ -312,6 +312,13 @@ class WalkingReference(CopiesAsItself):
         k = int(math.floor((t - self.t0) / self.dt + 1e-9))
         return min(max(k, 0), self.num_samples - 1)
 
+    def _phase_index(self, t: float) -> int:
+        """Which support phase holds at time ``t`` (s): the last to start at
+        or before t, the first before the first. Phase changes within 1 ns
+        count as reached (step times are sums of floats and fall on control
+        ticks)."""
+        return max(bisect.bisect_right(self._phase_list, t + 1e-9) - 1, 0)
+
     def balance_sample(self, t: float) -> list[float]:
         """The :class:`REF` vector at time ``t`` (s) as plain floats: exactly
         the entries of :meth:`sample` (same blend, same clamping) that the
@@ -328,8 +335,7 @@ class WalkingReference(CopiesAsItself):
             w = x - k
             u = 1.0 - w
             row = [a * u + b * w for a, b in zip(rows[k], rows[k + 1])]
-        i = bisect.bisect_right(self._phase_list, t + 1e-9) - 1
-        row.append(float(self._phase_values_list[max(i, 0)]))
+        row.append(float(self._phase_values_list[self._phase_index(t)]))
         return row
 
     def sample(self, t: float) -> ReferenceSample:
@@ -346,14 +352,9 @@ class WalkingReference(CopiesAsItself):
             k = int(x)
             w = x - k
             row = self._packed[k] * (1.0 - w) + self._packed[k + 1] * w
-        if x >= N - 1 or x <= 0.0:
-            # At rest outside the trajectory: velocities are zero past the end.
-            if x >= N - 1:
-                row[_LAYOUT["v_WT"]] = 0.0
-                row[_LAYOUT["v"]] = 0.0
-        # Phase changes within 1 ns count as reached (step times are sums of
-        # floats and fall on control ticks).
-        i = bisect.bisect_right(self._phase_list, t + 1e-9) - 1
-        if i < 0:
-            i = 0
+        if x >= N - 1:
+            # At rest past the end of the trajectory: velocities are zero.
+            row[_LAYOUT["v_WT"]] = 0.0
+            row[_LAYOUT["v"]] = 0.0
+        i = self._phase_index(t)
         return ReferenceSample(t, row, self._phase_values_list[i], self._phase_steps_list[i], _LAYOUT)
