@@ -107,7 +107,6 @@ class BalanceCompensator(LeafSystem):
         self._leg = {side: robot_model.as_slice(robot_model.LEG[side]) for side in SIDES}
         self._arm = {side: robot_model.as_slice(robot_model.ARM[side]) for side in SIDES}
         self._hand_slot = [(HAND_SLOT[side].start, HAND_SLOT[side].start + 9) for side in SIDES]
-        self._q_fixed = q0.copy()  # neck and grippers hold their posture
         # RELEASE never reads the encoders: without a LIMP arm the tick skips
         # evaluating them and hands the solve zeros instead.
         self._reads_encoders = EmergencyMode.LIMP in settings.emergency
@@ -121,6 +120,7 @@ class BalanceCompensator(LeafSystem):
 
         self._ff_gains = self.DeclareDiscreteState(BasicVector(feedforward_gains()))
 
+        # The neck and grippers hold their initial posture: no tick writes them.
         self._cmd = self.DeclareDiscreteState(BasicVector(np.concatenate([q0, np.zeros(n)])))
         self._hand_target = self.DeclareDiscreteState(HAND_COMMAND_SIZE)
         self._offset = self.DeclareDiscreteState(2)
