@@ -190,7 +190,7 @@ class WalkingPatternGenerator(LeafSystem):
         hands_now = self._hands_port.Eval(context)
         filter_value = state.get_mutable_discrete_state(self._hand_memory).get_mutable_value()
         last = filter_value.tolist()  # last positions (6), filtered velocity (6)
-        p_now = hands_now[_HAND_POSITIONS].tolist()
+        p_now = _hand_positions(hands_now).tolist()
         if all(map(math.isfinite, p_now)):
             alpha, h = self._filter_alpha, self._check_period
             v_est = [v + alpha * ((p - p_last) / h - v) for p, p_last, v in zip(p_now, last[:6], last[6:])]
