@@ -962,9 +962,10 @@ def arm_commands_tick(
     q_previous, q_measured, v_measured, dt, previous_status)``: the same
     steps, emergency modes and latching, where params' is params itself
     while the previous status is OK and params with ``max_iterations =
-    recovery_iterations`` during an emergency (:attr:`ArmIkParams.recovery_iterations`). With one, the first step may reuse
-    its J# (see the module docstring), and the angles differ from those by
-    the chord step's residual, micrometres at the hand. It takes and returns
+    recovery_iterations`` during an emergency
+    (:attr:`ArmIkParams.recovery_iterations`). With one, the first step may
+    reuse its J# (see the module docstring), and the angles differ from those
+    by the chord step's residual, micrometres at the hand. It takes and returns
     plain floats and builds no result dataclasses, whose conversions and
     checks cost as much as the solve itself at 1 kHz.
     """
