@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from handwalk.kinematics import chain
+from handwalk.kinematics import arm_reach, chain
 from handwalk.model import robot, spec
 from handwalk.walking import bench, gait
 from handwalk.walking import fast_method as fm
@@ -173,9 +173,10 @@ def test_balance_sample_is_the_compensators_part_of_sample(online):
 def test_hands_carried_on_until_the_plan_stops_stay_within_reach():
     """A fast walk (0.2 m steps at 0.7 s) with the hands moving with the
     body, regenerated three steps in. Predicted by the paper's one-step
-    extrapolation, the hands stop while the plan's torso walks on and the
-    arm IK fails in the window; carried on until the plan's last touchdown
-    (prediction_horizon), the arms reach them on every sample, and the
+    extrapolation, the hands stop while the plan's torso walks on and fall
+    out of the arms' reach in the window (the generator plans them on its
+    edge instead); carried on until the plan's last touchdown
+    (prediction_horizon), they stay within reach on every sample, and the
     torso of the first step is closer to the one generated with the hands
     riding the plan's walking frame (a prediction-free reference)."""
     params = gait.GaitParams(period=0.7)
@@ -199,8 +200,49 @@ def test_hands_carried_on_until_the_plan_stops_stay_within_reach():
     deviation = {}
     for name, horizon in (("one step", params.period), ("to the stop", fm.prediction_horizon(plan, t0))):
         ref, report = fm.generate(plan, fm.ExtrapolatedHands(R[:, 0], p[:, 0], v, t0, horizon), ref0, t0)
-        deviation[name] = (report.arm_ik_ok, float(np.abs(ref.p_WT[:n, :2] - reference.p_WT[:n, :2]).max()))
+        deviation[name] = (report.hands_clamped, report.arm_ik_ok,
+                           float(np.abs(ref.p_WT[:n, :2] - reference.p_WT[:n, :2]).max()))
     assert fm.prediction_horizon(plan, t0) == pytest.approx(plan.t_last_touchdown - t0)
-    assert deviation["one step"][0] is False
-    assert deviation["to the stop"][0] is True
-    assert deviation["to the stop"][1] < deviation["one step"][1]
+    assert deviation["one step"][0] > 0
+    assert deviation["to the stop"][:2] == (0, True)
+    assert deviation["to the stop"][2] < deviation["one step"][2]
+
+
+@pytest.mark.parametrize(
+    "stride, lateral, turn_deg, leaves_reach",
+    [(0.25, 0.0, 0.0, True), (-0.15, 0.0, 0.0, True), (0.0, 0.1, 0.0, False), (0.1, 0.0, 20.0, True)],
+    ids=["forward_0.25", "backward_0.15", "side_0.1", "turn_20"],
+)
+def test_still_hands_behind_a_walking_plan_are_planned_at_the_arms_reach(stride, lateral, turn_deg, leaves_reach):
+    """The first plan of a walk arrives while the hands are still (the walk,
+    and the hands' motion with it, has not started): predicted held in
+    world, they fall behind a torso that walks three steps. The generator
+    plans them on the edge of the arms' reach about the torso instead
+    (hands_within_reach), so the generation succeeds across the gait range
+    with the arm IK converged on every sample, the generated joint angles
+    put the hands where the reference says (FK within 0.1 mm), those hands
+    lie in the reach ellipsoid, and the multibody ZMP follows the desired
+    one within the bench's 2 mm. Three side steps of 0.1 m stay inside the
+    ellipsoid's 0.18 m sideways: nothing is moved there."""
+    params = gait.GaitParams(period=1.0)
+    R_BH, p_BH = bench.bench_hand_offsets()
+    left, right = gait.standing_footprint("l", 0.0, 0.09, 0.0), gait.standing_footprint("r", 0.0, -0.09, 0.0)
+    first = "l" if lateral > 0 or turn_deg > 0 else "r"
+    targets = gait.walk_targets(6, stride, np.radians(turn_deg), first, foot_y=0.09, lateral_step=lateral)
+    walk = gait.plan_steps(1.5, left, right, targets, params)
+    hands = fm.ConstantHands(R_BH, p_BH)
+    stand = fm.standing_reference(left, right, hands, 0.0, params)
+    plan = gait.StepPlan(1.5, left, right, walk.steps[:3], params, 0)
+    ref, report = fm.generate(plan, hands, stand, 0.0)
+    assert (report.hands_clamped > 0) == leaves_reach
+    assert report.arm_ik_ok
+    assert report.zmp_error_max[report.best_iteration] < 2e-3
+    for k, s in enumerate(SIDES):
+        R_TH, p_TH = chain.arm_chain(s).forward(ref.q[:, robot.ARM[s]])
+        p_WH = ref.p_WT + np.einsum("nij,nj->ni", ref.R_WT, p_TH)
+        assert np.abs(p_WH - ref.p_WH[k]).max() < 1e-4
+        # In the ellipsoid about the returned torso, up to the Eq. 5 shift of
+        # the torso from the trajectory the hands were placed about (≤ 5 cm).
+        p_TH_ref = np.einsum("nji,nj->ni", ref.R_WT, ref.p_WH[k] - ref.p_WT)
+        u = (p_TH_ref - arm_reach.nominal_reach_centre_T(s)) / np.asarray(arm_reach.REACH_SEMI_AXES_M)
+        assert np.linalg.norm(u, axis=1).max() < 1.0 + 0.05 / min(arm_reach.REACH_SEMI_AXES_M)

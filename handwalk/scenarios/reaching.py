@@ -19,6 +19,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
+from handwalk.kinematics.arm_reach import REACH_CENTRE_OFFSET_M, REACH_SEMI_AXES_M
 from handwalk.kinematics.twist import TwistLimits
 from handwalk.model import robot as robot_model
 from handwalk.model import spec
@@ -44,15 +45,6 @@ OBJECT_BODY = "target_object"
 #: grasp (m): the visual error that triggers the grasp stays below it, so
 #: the hand does not push the object over before it holds it.
 GRASP_CLEARANCE_M = 0.015
-#: The reach bound: an ellipsoid in the torso frame, centred this far (m,
-#: x, y, z) from the nominal hand point, with these semi-axes (m). The arm
-#: IK reaches from the nominal point, at the hand's start orientation, 0.18 m
-#: forward, 0.26-0.29 m sideways, 0.25 m up and 0.14 m down (measured by IK
-#: continuation along each axis); the ellipsoid spans 0.14 m forward (a
-#: margin for the compensator's torso shifts), 0.18 m sideways (the walking
-#: sway of about 7 cm kept free), 0.22 m up and 0.12 m down.
-REACH_CENTRE_OFFSET_M = (0.0, 0.0, 0.05)
-REACH_SEMI_AXES_M = (0.14, 0.18, 0.17)
 #: The markers and the reach phase are logged at every control tick (s).
 MARKER_LOG_PERIOD_S = 1e-3
 

@@ -44,6 +44,7 @@ import numpy as np
 from pydrake.planning import ZmpPlanner
 from pydrake.trajectories import PiecewisePolynomial
 
+from handwalk.kinematics import arm_reach
 from handwalk.kinematics.arm_ik import TASK_LENGTH, ArmIkParams, solve_arm_ik_batch
 from handwalk.kinematics.chain import rpy_matrix
 from handwalk.kinematics.leg_ik import solve_leg_ik
@@ -262,6 +263,43 @@ def solve_whole_body(
     return q, info
 
 
+def hands_within_reach(targets: Targets, p_WT: np.ndarray) -> tuple[Targets, int]:
+    """``targets`` with each predicted hand pose moved into its arm's reach
+    about the torso positions ``p_WT (N, 3)`` (m; the torso upright at
+    yaw_T): the point into the reach ellipsoid
+    (:func:`arm_reach.clamp_to_reach`), the orientation to within
+    :data:`arm_reach.REACH_ANGLE_RAD` of the nominal one
+    (:func:`arm_reach.clamp_rotation`); and the number of hand samples
+    moved.
+
+    The prediction carries the hands on at their current velocity and then
+    holds them (Sec. 6), while the plan's torso walks on for several steps;
+    a hand held still in world (the walk has not reached the hands yet, or
+    the command stopped) falls behind the planned torso. Where the arm
+    cannot go, its mass will not be either: the ZMP plan carries the arm at
+    the edge of its reach, where the compensator's IK will hold it. A hand
+    held in world while the planned body turns likewise turns, in the torso
+    frame, past what the wrist reaches."""
+    R_WT = rot_z(targets.yaw_T)
+    p_WH = np.array(targets.p_WH, copy=True)
+    R_WH = np.array(targets.R_WH, copy=True)
+    moved = np.zeros(p_WH.shape[:2], dtype=bool)
+    for k, s in enumerate(SIDES):
+        p_TH = np.einsum("nji,nj->ni", R_WT, p_WH[k] - p_WT)
+        p_TH, outside = arm_reach.clamp_to_reach(p_TH, arm_reach.nominal_reach_centre_T(s))
+        if outside.any():
+            p_WH[k] = p_WT + np.einsum("nij,nj->ni", R_WT, p_TH)
+            moved[k] |= outside
+        R_TH = np.einsum("nji,njk->nik", R_WT, R_WH[k])
+        R_TH, turned = arm_reach.clamp_rotation(R_TH, arm_reach.nominal_hand_rotation_T(s))
+        if turned.any():
+            R_WH[k] = np.einsum("nij,njk->nik", R_WT, R_TH)
+            moved[k] |= turned
+    if not moved.any():
+        return targets, 0
+    return dataclasses.replace(targets, p_WH=p_WH, R_WH=R_WH), int(moved.sum())
+
+
 # ---------------------------------------------------------------------------
 # LIPM initial guess
 # ---------------------------------------------------------------------------
@@ -361,6 +399,9 @@ class GenerationReport:
     num_samples: samples in the window.
     hand_error_max: largest hand TCP position error of the arm IK (m).
     arm_ik_ok: every arm IK sample converged.
+    hands_clamped: hand samples whose prediction lay beyond the arm's reach
+        about the initial torso trajectory and was moved onto its edge
+        (:func:`hands_within_reach`).
     """
 
     zmp_error_max: tuple[float, ...]
@@ -372,6 +413,7 @@ class GenerationReport:
     num_samples: int
     hand_error_max: float
     arm_ik_ok: bool
+    hands_clamped: int = 0
 
 
 def _velocities(x: np.ndarray, dt: float, v0: np.ndarray) -> np.ndarray:
@@ -666,6 +708,7 @@ def generate(
             qs[:, robot.ARM["r"]] = robot.mirror_arm(previous.q[src][:, robot.ARM["l"]])
         q0 += w[:, None] * qs
     p_WT = np.column_stack([xy, targets.z_T])
+    targets, hands_clamped = hands_within_reach(targets, p_WT)
     q, info = solve_whole_body(p_WT, targets, q0, params.arm_ik)
 
     p_WT, q, res, errs_max, errs_rms, errs_fix, best, hand_error = iterate_zmp(
@@ -708,6 +751,7 @@ def generate(
         num_samples=N,
         hand_error_max=hand_error,
         arm_ik_ok=bool(info["arm_ok"].all()),
+        hands_clamped=hands_clamped,
     )
     return ref, report
 

@@ -1,0 +1,108 @@
+"""The arm's comfortable reach: an ellipsoid in the torso frame T inside
+which the Eq. 7 arm IK follows a hand target smoothly, at the hand's
+nominal orientation.
+
+The arm IK reaches from the nominal hand point, at the hand's start
+orientation, 0.18 m forward, 0.26-0.29 m sideways, 0.25 m up and 0.14 m
+down (measured by IK continuation along each axis). The ellipsoid is
+centred 5 cm above the nominal point and spans 0.14 m forward and back (a
+margin for the compensator's torso shifts), 0.18 m sideways (the walking
+sway of about 7 cm kept free), 0.22 m up and 0.12 m down.
+
+Two users:
+
+- the visual servo slows the hand command at the ellipsoid's edge
+  (:func:`handwalk.vision.servo.reach_bounded_velocity`), so the body walks
+  after the hand instead of the arm stretching;
+- the pattern generator predicts the hands over a window of several steps
+  (Sec. 6). A predicted hand that falls outside the ellipsoid about the
+  planned torso (the torso walks on while a still hand is held in world)
+  is placed on the ellipsoid's surface instead (:func:`clamp_to_reach`):
+  the arm cannot put its mass anywhere else, and an arm IK asked for an
+  unreachable point folds through its singularities between samples, which
+  puts a spurious kick into the multibody ZMP.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from handwalk.kinematics.rotations import exp_so3, log_so3
+
+#: The ellipsoid's centre from the nominal hand point (m, torso frame).
+REACH_CENTRE_OFFSET_M = (0.0, 0.0, 0.05)
+#: Its semi-axes along the torso's x, y, z (m).
+REACH_SEMI_AXES_M = (0.14, 0.18, 0.17)
+#: The largest turn of the hand from its nominal orientation in the torso
+#: frame that the prediction keeps (rad): beyond the ±20° of the hand-grid
+#: experiment and the walking sway, inside the wrist's range.
+REACH_ANGLE_RAD = math.radians(30.0)
+
+
+@functools.cache
+def _nominal_hand_T(side: str) -> tuple[np.ndarray, np.ndarray]:
+    from handwalk.kinematics.chain import arm_chain
+    from handwalk.model import robot
+
+    if side not in ("l", "r"):
+        raise ValueError(f"side must be 'l' or 'r', got {side!r}")
+    R_TH, p_TH = (np.array(a, dtype=float) for a in arm_chain(side).forward(robot.nominal_joint_angles()[robot.ARM[side]]))
+    R_TH.setflags(write=False)
+    p_TH.setflags(write=False)
+    return R_TH, p_TH
+
+
+def nominal_reach_centre_T(side: str) -> np.ndarray:
+    """The reach ellipsoid's centre p_TC ``(3,)`` (m, torso frame) of the
+    ``side`` ("l" or "r") arm: its nominal hand point plus
+    :data:`REACH_CENTRE_OFFSET_M`."""
+    return _nominal_hand_T(side)[1] + np.asarray(REACH_CENTRE_OFFSET_M)
+
+
+def nominal_hand_rotation_T(side: str) -> np.ndarray:
+    """R_TH ``(3, 3)`` of the ``side`` hand in the nominal posture."""
+    return _nominal_hand_T(side)[0]
+
+
+def clamp_rotation(R_TH: np.ndarray, R_TN: np.ndarray, max_angle: float = REACH_ANGLE_RAD) -> tuple[np.ndarray, np.ndarray]:
+    """Hand orientations ``R_TH (..., 3, 3)`` turned back to within
+    ``max_angle`` (rad) of the nominal R_TN ``(3, 3)``, about the axis of
+    their difference: with R_TN⁻¹ R_TH = exp(θ n̂), θ > max_angle becomes
+    max_angle. Returns the rotations and a mask ``(...,)`` of the ones turned."""
+    if not (math.isfinite(max_angle) and 0.0 < max_angle < math.pi):
+        raise ValueError(f"max_angle must be in (0, pi), got {max_angle!r}")
+    R = np.asarray(R_TH, dtype=float)
+    R_TN = np.asarray(R_TN, dtype=float)
+    w = log_so3(np.einsum("ji,...jk->...ik", R_TN, R))
+    theta = np.linalg.norm(w, axis=-1)
+    outside = theta > max_angle
+    if not outside.any():
+        return R, outside
+    w_clamped = w * (max_angle / np.maximum(theta, max_angle))[..., None]
+    turned = np.einsum("ij,...jk->...ik", R_TN, exp_so3(w_clamped))
+    return np.where(outside[..., None, None], turned, R), outside
+
+
+def clamp_to_reach(p_TH: np.ndarray, p_TC: np.ndarray, semi_axes_m=REACH_SEMI_AXES_M) -> tuple[np.ndarray, np.ndarray]:
+    """Hand points ``p_TH (..., 3)`` (m, torso frame) moved into the reach
+    ellipsoid centred at ``p_TC (3,)`` with semi-axes ``semi_axes_m``.
+
+    With u = D⁻¹ (p_TH − p_TC) (D = diag(semi-axes)), a point with |u| > 1
+    moves along the ray from the centre onto the surface, u / |u|; points
+    inside are returned unchanged. The map is continuous, so a predicted
+    hand trajectory stays continuous. Returns the points and a mask
+    ``(...,)`` of the ones moved.
+    """
+    semi = np.asarray(semi_axes_m, dtype=float)
+    if semi.shape != (3,) or not np.all(semi > 0.0):
+        raise ValueError(f"semi_axes_m must be 3 positive lengths, got {semi_axes_m!r}")
+    p = np.asarray(p_TH, dtype=float)
+    c = np.asarray(p_TC, dtype=float)
+    u = (p - c) / semi
+    rho = np.linalg.norm(u, axis=-1)
+    outside = rho > 1.0
+    on_surface = c + u / np.maximum(rho, 1.0)[..., None] * semi
+    return np.where(outside[..., None], on_surface, p), outside
