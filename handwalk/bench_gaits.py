@@ -57,8 +57,8 @@ def hand_grid_cases(half: float = HAND_BOX_M, hand_sets=HAND_SETS, yaws_deg=HAND
 
 def hand_grid_scenario(case: dict, steps: int = HAND_GRID_STEPS):
     """``fixed_hand`` shortened to ``steps`` steps with the hands of
-    ``case`` displaced and turned from t = 0; no recording, noise-free as
-    the file sets it."""
+    ``case`` displaced and turned from t = 0; no recording, with the
+    file's (realistic, default) sensor noise."""
     from handwalk.model.robot import diagrams_dir
     from handwalk.scenarios.schema import load_scenario, validate
 
@@ -107,13 +107,15 @@ def hand_grid(cases=None, steps: int = HAND_GRID_STEPS) -> dict:
     """The ``robustness.hand_grid`` table."""
     cases = hand_grid_cases() if cases is None else cases
     rows = []
+    noise = None
     for case in cases:
         s = hand_grid_scenario(case, steps)
+        noise = dataclasses.asdict(s.sensor_noise)
         rows.append({**case, "planned_steps": steps, **outcome_row(_run(s))})
     return {
         "base": "fixed_hand",
         "box_half_m": HAND_BOX_M,
-        "sensor_noise": "none",
+        "sensor_noise": noise,
         "rows": rows,
         "all_meet_target": all(r["meets_target"] for r in rows),
     }
@@ -165,8 +167,10 @@ def gait_scenario(name: str, spec: dict, steps: int = GAIT_STEPS):
 def gaits(names=None) -> dict:
     """The ``robustness.gaits`` table."""
     rows = []
+    noise = {}
     for name in (GAITS if names is None else names):
         s = gait_scenario(name, GAITS[name])
+        noise[name] = dataclasses.asdict(s.sensor_noise)
         w = s.walking
         m = _run(s)
         rows.append({
@@ -185,7 +189,11 @@ def gaits(names=None) -> dict:
             "pattern_arm_ik_failures": m.get("pattern_arm_ik_failures"),
             "pattern_generation_failures": m.get("pattern_generation_failures", 0),
         })
-    return {"sensor_noise": "none", "rows": rows, "all_meet_target": all(r["meets_target"] for r in rows)}
+    # Every gait runs with its file's sensor noise: name it once if all agree.
+    levels = list(noise.values())
+    same = all(n == levels[0] for n in levels)
+    return {"sensor_noise": levels[0] if same and levels else noise, "rows": rows,
+            "all_meet_target": all(r["meets_target"] for r in rows)}
 
 
 def run_gait_bench() -> dict:
