@@ -10,6 +10,7 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.systems.analysis import Simulator
 
 from handwalk.constants import CONTROL_PERIOD_S, GRAVITY
+from handwalk.kinematics.rotations import rot_z
 from handwalk.systems.force_guidance import P_HS, R_HS, ForceGuidance
 from handwalk.systems.hand_pose_vector import HAND_SLOT, pack_hands
 from handwalk.walking.force_guidance import AdmittanceParams, admittance_twist, wrench_at_hand_in_world
@@ -373,3 +374,130 @@ def test_bad_guided_keys_are_named(tmp_path, body, key):
     path.write_text(f"name: bad\n{body}\n", encoding="utf-8")
     with pytest.raises(ScenarioError, match=f"bad.yaml: {key}:"):
         load_scenario(path)
+
+
+def test_person_pace_falls_from_the_yield_force_to_a_stop():
+    from handwalk.scenarios.world import PersonPath, person_pace
+
+    path = PersonPath(yield_force_n=10.0, stop_force_n=25.0)
+    forces = np.linspace(0.0, 40.0, 401)
+    pace = np.array([person_pace(f, path) for f in forces])
+    assert np.all(pace[forces <= 10.0] == 1.0) and np.all(pace[forces >= 25.0] == 0.0)
+    assert np.all(np.diff(pace) <= 0.0)
+    assert person_pace(17.5, path) == pytest.approx(0.5)
+    assert person_pace(1e6, PersonPath(stop_force_n=math.inf)) == 1.0
+
+
+def test_the_person_waits_for_a_robot_that_does_not_follow():
+    """A robot whose hand does not follow (a huge admittance damper): the
+    person sets off along 0.3 m and the arm stretches until its pull
+    stops them, at ``stop_force_n`` / K of stretch, plus at most what the
+    person walks in a reaction time at the path's peak speed (the felt pull
+    lags by it). The person's clock stops: they have not arrived at the
+    run's end. A person who does not yield (``stop_force_n`` infinite)
+    walks the 0.3 m on time."""
+    from handwalk.systems.person_walker import REACTION_S
+    from handwalk.scenarios.run import collect_series, simulate
+    from handwalk.scenarios.schema import GuidedConfig, RecordingConfig, Scenario
+
+    ends = {}
+    for stop in (25.0, math.inf):
+        g = GuidedConfig(forward_m=0.3, turn_deg=0.0, then_m=0.0, peak_speed_m_s=0.3, start_s=0.6,
+                         damping_n_s_m=1.0e6, stop_force_n=stop)
+        scenario = Scenario(name="person_waits", duration_s=3.5, guided=g, recording=RecordingConfig(enabled=False))
+        built, context, _ = simulate(scenario)
+        series = collect_series(built, context)
+        p_person = series["guided"]["p_person"]
+        stretch = np.linalg.norm(p_person - series["hand_true"]["r"], axis=1)
+        ends[stop] = (stretch, series["guided"]["person_clock_end_s"], scenario.duration_s,
+                      float(np.linalg.norm(p_person[-1] - p_person[0])))
+    stretch, clock, end, travel = ends[25.0]
+    k = GuidedConfig().arm_stiffness_n_m
+    lag = 0.3 * REACTION_S
+    assert 25.0 / k - 1e-3 <= stretch[-1] <= stretch.max() <= 25.0 / k + lag
+    assert travel < 0.3 - 0.1  # the person stopped well short of the path's end
+    assert clock < end - 0.5  # and has waited
+    stretch, clock, end, travel = ends[math.inf]
+    # The person's carriage servo (PERSON_DRIVE_GAINS, 2e4 N/m) yields to
+    # the arm's pull, at most K × 0.3 m = 90 N: 4.5 mm.
+    assert travel == pytest.approx(0.3, abs=5e-3)
+    assert clock == pytest.approx(end, abs=1e-9)
+
+
+def test_a_short_guided_walk_follows_the_person_around_a_turn():
+    """guided_walk shortened: the person leads 0.4 m forward, around 45° to
+    the left and 0.2 m on. The robot follows without a fall or an IK
+    emergency; its hand stays within the issue's 0.15 m of the person's
+    throughout; the interaction force stays below the person's stop force
+    plus the reaction-time overshoot (the arm's stiffness times the peak
+    speed times the reaction time); the torso turns with the person (within
+    15°, a step's turn); and the person arrives."""
+    import dataclasses
+
+    from handwalk.model.robot import diagrams_dir
+    from handwalk.scenarios.run import run_scenario
+    from handwalk.scenarios.schema import load_scenario
+    from handwalk.scenarios.guided import person_path
+    from handwalk.systems.person_walker import REACTION_S
+
+    base = load_scenario(diagrams_dir() / "guided_walk.yaml")
+    g = dataclasses.replace(base.guided, forward_m=0.4, turn_deg=45.0, then_m=0.2)
+    path = person_path(g)
+    s = dataclasses.replace(base, name="guided_short", guided=g, duration_s=g.start_s + path.duration_s + 3.0,
+                            recording=dataclasses.replace(base.recording, enabled=False))
+    result = run_scenario(s, out_dir=None, record=False)
+    m, task = result.metrics, result.metrics["task"]
+    assert not m["fell"] and m["ik_emergencies"] == 0
+    assert m["steps"] >= 2
+    assert task["follow_error_m"]["max"] <= 0.15
+    overshoot = g.arm_stiffness_n_m * g.peak_speed_m_s * REACTION_S
+    assert task["interaction_force_N"]["true"]["max"] <= g.stop_force_n + overshoot
+    assert task["person_arrived"]
+    R = result.series["R_WT"]
+    yaw = math.degrees(math.atan2(R[-1, 1, 0], R[-1, 0, 0]))
+    assert yaw == pytest.approx(45.0, abs=15.0)
+
+
+def test_a_hand_led_to_the_edge_of_its_reach_waits_for_the_body():
+    """With the torso pose connected, a pull that would carry the hand out of
+    the arm's reach moves it no further outward: at the reach ellipsoid's
+    surface the twist's outward component is zero (its tangential part is
+    kept), and a pull back inward passes whole. A yaw torque that would
+    turn the hand past the wrist's reach is cut the same way."""
+    from handwalk.kinematics import arm_reach
+    from handwalk.systems.hand_pose_vector import pack_pose
+
+    side = "r"
+    centre = arm_reach.nominal_reach_centre_T(side)
+    semi = np.asarray(arm_reach.REACH_SEMI_AXES_M)
+    R_TH = arm_reach.nominal_hand_rotation_T(side)
+    torso = pack_pose(np.eye(3), np.array([0.0, 0.0, 0.7]))
+    p_edge = torso[9:12] + centre + np.array([semi[0], 0.0, 0.0])  # straight ahead, on the surface
+    hands = pack_hands(np.eye(3) @ R_TH, [0.3, 0.2, 0.9], R_TH, p_edge)
+    for push, outward in (([12.0, 6.0, 0.0], False), ([-12.0, 6.0, 0.0], True)):
+        system, simulator = _system_rig(side)
+        system.GetInputPort("torso_pose").FixValue(simulator.get_mutable_context(), torso)
+        _step(system, simulator, np.zeros(6), hands, 30)
+        # The sensor frame is aligned with the hand's: push in the hand frame.
+        reading = np.concatenate([np.zeros(3), R_TH.T @ np.asarray(push)])
+        _step(system, simulator, reading, hands, 500)
+        twist = system.GetOutputPort("twist_W").Eval(simulator.get_context())
+        if outward:  # pulled back in: passed whole
+            assert twist[3] < -0.1 and twist[4] > 0.05
+        else:
+            assert abs(twist[3]) < 1e-12 and twist[4] > 0.05
+    # The wrist's reach: a hand turned to the edge, a torque turning it on.
+    turned = pack_hands(np.eye(3) @ R_TH, [0.3, 0.2, 0.9],
+                        rot_z(arm_reach.REACH_ANGLE_RAD) @ R_TH, torso[9:12] + centre)
+    for torque, kept in ((3.0, False), (-3.0, True)):
+        system, simulator = _system_rig(side)
+        system.GetInputPort("torso_pose").FixValue(simulator.get_mutable_context(), torso)
+        _step(system, simulator, np.zeros(6), turned, 30)
+        R_WH = rot_z(arm_reach.REACH_ANGLE_RAD) @ R_TH
+        reading = np.concatenate([R_WH.T @ np.array([0.0, 0.0, torque]), np.zeros(3)])
+        _step(system, simulator, reading, turned, 500)
+        rate = system.GetOutputPort("twist_W").Eval(simulator.get_context())[2]
+        if kept:
+            assert rate < -0.05
+        else:
+            assert abs(rate) < 1e-12

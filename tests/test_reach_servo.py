@@ -19,7 +19,8 @@ from handwalk.systems.hand_pose_vector import pack_pose, unpack_hand
 from handwalk.systems.teleop import TeleopHandCommand
 from handwalk.systems.visual_servo import APPROACH, CLOSING, DONE, LIFTING, ReachParams, VisualServoReach
 from handwalk.vision.head_geometry import camera_poses_in_torso
-from handwalk.vision.servo import reach_bounded_velocity, servo_error_m, servo_velocity
+from handwalk.kinematics.arm_reach import reach_bounded_velocity
+from handwalk.vision.servo import servo_error_m, servo_velocity
 
 SEMI = np.array([0.14, 0.18, 0.2])
 

@@ -12,7 +12,7 @@ sway of about 7 cm kept free), 0.22 m up and 0.12 m down.
 Two users:
 
 - the visual servo slows the hand command at the ellipsoid's edge
-  (:func:`handwalk.vision.servo.reach_bounded_velocity`), so the body walks
+  (:func:`reach_bounded_velocity`), so the body walks
   after the hand instead of the arm stretching;
 - the pattern generator predicts the hands over a window of several steps
   (Sec. 6). A predicted hand that falls outside the ellipsoid about the
@@ -106,3 +106,74 @@ def clamp_to_reach(p_TH: np.ndarray, p_TC: np.ndarray, semi_axes_m=REACH_SEMI_AX
     outside = rho > 1.0
     on_surface = c + u / np.maximum(rho, 1.0)[..., None] * semi
     return np.where(outside[..., None], on_surface, p), outside
+
+
+def _edge_keep(rho: float, inner: float) -> float:
+    """The share of an outward rate kept at normalized distance ``rho`` from
+    the reach's centre (1 on the edge): whole up to ``inner``, falling
+    linearly to none at the edge and beyond."""
+    if not 0.0 <= inner < 1.0:
+        raise ValueError(f"inner must be in [0, 1), got {inner!r}")
+    return min(max((1.0 - rho) / (1.0 - inner), 0.0), 1.0)
+
+
+def reach_bounded_velocity(
+    v_W: np.ndarray,
+    p_WH: np.ndarray,
+    R_WT: np.ndarray,
+    p_WT: np.ndarray,
+    p_TC: np.ndarray,
+    semi_axes_m: np.ndarray,
+    inner: float = 0.75,
+) -> np.ndarray:
+    """v_W ``(3,)`` with its outward part removed near the edge of the arm's
+    reach, so that a servoed hand command stays where the arm IK can follow
+    it while the walking body catches up.
+
+    The reachable region is an ellipsoid centred at p_TC (m, torso frame T),
+    with semi-axes ``semi_axes_m`` (m, along T's axes). With
+    ρ = |D⁻¹ (p_TH − p_TC)| (D = diag(semi-axes);
+    ρ = 1 on the surface) and n the ellipsoid's outward normal at p_TH, the
+    outward speed v·n (when positive) is kept whole for ρ ≤ ``inner``,
+    scaled down linearly to zero at ρ = 1, and removed beyond. Tangential
+    and inward motion is kept, so the hand slides along the edge while the
+    torso transition planner walks the body after it.
+
+    p_WH: the commanded hand point (m, world); R_WT, p_WT: the believed torso
+    pose. Both come from the same dead-reckoned world, whose drift cancels in
+    p_TH = R_WTᵀ (p_WH − p_WT).
+    """
+    semi = np.asarray(semi_axes_m, dtype=float)
+    if semi.shape != (3,) or not np.all(semi > 0.0):
+        raise ValueError(f"semi_axes_m must be 3 positive lengths, got {semi_axes_m!r}")
+    if not 0.0 <= inner < 1.0:
+        raise ValueError(f"inner must be in [0, 1), got {inner!r}")
+    R_WT = np.asarray(R_WT, dtype=float)
+    u = (R_WT.T @ (np.asarray(p_WH, dtype=float) - np.asarray(p_WT, dtype=float)) - p_TC) / semi
+    rho = float(np.linalg.norm(u))
+    v_W = np.asarray(v_W, dtype=float)
+    if rho <= inner:
+        return v_W.copy()
+    n_T = u / semi
+    n_T /= np.linalg.norm(n_T)
+    n_W = R_WT @ n_T
+    outward = float(n_W @ v_W)
+    if outward <= 0.0:
+        return v_W.copy()
+    keep = _edge_keep(rho, inner)
+    return v_W + (keep - 1.0) * outward * n_W
+
+
+def reach_bounded_yaw_rate(rate: float, yaw_TH: float, max_yaw: float = REACH_ANGLE_RAD, inner: float = 0.75) -> float:
+    """A hand command's yaw rate (rad/s, about the vertical) with its
+    outward part removed near the edge of the wrist's reach: ``yaw_TH``
+    (rad) is the hand's heading in the torso frame less its nominal one,
+    ``max_yaw`` the reach (rad). As :func:`reach_bounded_velocity` with
+    ρ = |yaw_TH| / max_yaw: a turn away from the nominal heading is kept whole
+    up to ρ = ``inner`` and slowed to none at the edge; a turn back is kept."""
+    if not (math.isfinite(max_yaw) and max_yaw > 0.0):
+        raise ValueError(f"max_yaw must be positive, got {max_yaw!r}")
+    keep = _edge_keep(abs(yaw_TH) / max_yaw, inner)
+    if rate * yaw_TH <= 0.0:
+        return rate
+    return rate * keep

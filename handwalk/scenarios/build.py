@@ -147,8 +147,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
     hand_command = hand_filter.GetOutputPort("desired_hand_poses")
     guided_systems = {}
     if scenario.guided is not None:
-        guidance = add_guidance(builder, scenario.guided, robot, sensors, people[0], hand_source)
-        guided_systems = {"person": people[0], "force_guidance": guidance}
+        guided_systems = add_guidance(builder, scenario.guided, robot, sensors, people[0], hand_source)
     walking_systems = {}
     if scenario.walking.enabled:
         generator, walking_systems = _add_walking(builder, scenario, posture, walk, hand_command)
@@ -187,6 +186,9 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
             position_gains=_torso_position_gains(noise, scenario.estimator, posture),
         )
     )
+    if guided_systems:
+        # The led hand is kept within the arm's reach about the believed torso.
+        builder.Connect(estimator.GetOutputPort("torso_pose"), guided_systems["force_guidance"].GetInputPort("torso_pose"))
     zmp_filter = builder.AddSystem(ZmpLowPass(scenario.estimator.zmp_time_constant_s))
     zmp_filter.set_name("zmp_low_pass")
     c = scenario.compensator

@@ -73,19 +73,21 @@ def guided_hand_command(g: GuidedConfig, start_hand_poses: np.ndarray) -> Teleop
     return TeleopHandCommand(start_hand_poses, driven=("l", "r"), anchor=g.side, limits=limits)
 
 
-def add_guidance(builder, g: GuidedConfig, robot, sensors, person: Person, hand_command) -> ForceGuidance:
+def add_guidance(builder, g: GuidedConfig, robot, sensors, person: Person, hand_command) -> dict:
     """The person's drive and the force guidance of hand ``g.side``, which
     reads that hand's wrist F/T and the teleop ``hand_command``'s poses and
-    drives its twist."""
+    drives its twist (connect the guidance's ``torso_pose`` input to keep it
+    within the arm's reach). Returns the systems by name: ``person`` (the
+    :class:`Person`), ``person_walker`` and ``force_guidance``."""
     hand_poses_port = hand_command.GetOutputPort("desired_hand_poses")
-    connect_person_drive(builder, robot.plant, person)
+    walker = connect_person_drive(builder, robot.plant, person)
     guidance = builder.AddSystem(
         ForceGuidance(g.side, admittance_params(g), tare_start_s=g.tare_start_s, tare_duration_s=g.tare_duration_s)
     )
     builder.Connect(sensors.wrist_ft[g.side], guidance.GetInputPort("wrist_ft"))
     builder.Connect(hand_poses_port, guidance.GetInputPort("desired_hand_poses"))
     builder.Connect(guidance.GetOutputPort("twist_W"), hand_command.twist_input())
-    return guidance
+    return {"person": person, "person_walker": walker, "force_guidance": guidance}
 
 
 # ---------------------------------------------------------------------------
@@ -161,7 +163,10 @@ def guided_series(built, context, series: dict) -> dict:
     guidance = built.systems["force_guidance"]
     rejected = guidance.GetOutputPort("rejected").Eval(guidance.GetMyContextFromRoot(context))[0]
     g = built.scenario.guided
+    walker = built.systems["person_walker"]
+    clock = walker.GetOutputPort("clock").Eval(walker.GetMyContextFromRoot(context))
     return {
+        "person_clock_end_s": float(clock[0]),
         "p_person": p_person,
         "force_true": force,
         "force_ft": wrench[:, 3:],
@@ -193,7 +198,10 @@ def guided_task_metrics(scenario, built, context, series: dict) -> dict:
         (two steps) is the gait's period: the torso sways sideways once per
         stride and bobs forward once per step, so the harmonics of half the
         step frequency hold both;
-    person_path_m: the person's hand's travel (m).
+    person_path_m: the person's hand's travel (m);
+    person_waited_s: how long in all the person waited for the robot (s):
+        the run's end less the person's clock (:mod:`person_walker`);
+    person_arrived: the person walked the whole path.
     """
     g = scenario.guided
     if g is None:
@@ -212,5 +220,7 @@ def guided_task_metrics(scenario, built, context, series: dict) -> dict:
         "sway_force_N": round(periodic_band_rms(true, dt, f_stride, 0.15 * f_stride, 10.0), 3),
         "stride_frequency_hz": round(f_stride, 4),
         "person_path_m": round(float(np.sum(np.linalg.norm(np.diff(guided["p_person"], axis=0), axis=1))), 3),
+        "person_waited_s": round(float(t[-1]) - guided["person_clock_end_s"], 3),
+        "person_arrived": bool(guided["person_clock_end_s"] >= g.start_s + person_path(g).duration_s),
         "rejected_ft_readings": guided["rejected_ft_readings"],
     }

@@ -257,6 +257,10 @@ class GuidedConfig:
         robot's hand, world +x first, positive turns to the left (m, deg).
     peak_speed_m_s: the minimum-jerk profile's peak speed (m/s).
     start_s: when the person starts walking (s).
+    yield_force_n, stop_force_n: the arm's pull at which the person starts
+        to slow down for the robot, and at which they wait (N;
+        :func:`handwalk.scenarios.world.person_pace`). ``.inf`` for
+        ``stop_force_n``: the person walks on time whatever the robot does.
     arm_stiffness_n_m, arm_damping_n_s_m, arm_torque_stiffness_nm_rad,
         arm_torque_damping_nm_s_rad: the person's arm impedance.
     damping_n_s_m, damping_nm_s_rad: the admittance's virtual dampers B_t,
@@ -280,6 +284,8 @@ class GuidedConfig:
     then_m: float = 1.0
     peak_speed_m_s: float = 0.25
     start_s: float = 2.0
+    yield_force_n: float = 10.0
+    stop_force_n: float = 25.0
     arm_stiffness_n_m: float = 300.0
     arm_damping_n_s_m: float = 20.0
     arm_torque_stiffness_nm_rad: float = 8.0
@@ -315,6 +321,10 @@ def validate_guided(g: GuidedConfig) -> None:
     _check(_finite(g.tare_start_s) and g.tare_start_s >= 1e-3, "guided.tare_start_s", "must be >= 0.001 s")
     _check(_finite(g.start_s) and g.start_s >= g.tare_start_s + g.tare_duration_s, "guided.start_s",
            "the person must start after the tare window")
+    _check(_finite(g.yield_force_n) and g.yield_force_n >= 0.0, "guided.yield_force_n",
+           f"must be >= 0, got {g.yield_force_n}")
+    _check(not math.isnan(g.stop_force_n) and g.stop_force_n > g.yield_force_n, "guided.stop_force_n",
+           f"must be above guided.yield_force_n ({g.yield_force_n}), got {g.stop_force_n}")
     for key in ("translation_axes", "rotation_axes"):
         axes = getattr(g, key)
         _check(len(axes) == 3 and all(a in (0, 1) for a in axes), f"guided.{key}", "must be three 0/1 flags")

@@ -32,8 +32,6 @@ from pydrake.multibody.tree import (
 )
 from pydrake.geometry import AddContactMaterial
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import TrajectorySource
-from pydrake.trajectories import PiecewisePolynomial
 
 from handwalk.model.plant import GROUND_FRICTION
 from handwalk.model import spec
@@ -184,7 +182,15 @@ class PersonPath:
     ``then_m`` straight, and a stop. The arc length follows one
     minimum-jerk profile (Flash and Hogan 1985) from ``start_s``, whose
     peak speed is ``peak_speed_m_s`` (the mean is 8/15 of it); the hand's
-    yaw follows the path's heading."""
+    yaw follows the path's heading.
+
+    The person waits for the robot (:func:`person_pace`): the profile runs
+    on a clock of the person's own, which slows down while the pull of the
+    arm is above ``yield_force_n`` and stops at ``stop_force_n`` (N), as a
+    person leading someone by the hand slows for a partner who lags. With
+    ``stop_force_n`` infinite the person walks the profile on time,
+    whatever the robot does.
+    """
 
     forward_m: float = 2.0
     turn_deg: float = 90.0
@@ -192,6 +198,8 @@ class PersonPath:
     then_m: float = 1.0
     peak_speed_m_s: float = 0.25
     start_s: float = 2.0
+    yield_force_n: float = 10.0
+    stop_force_n: float = 25.0
 
     @property
     def length_m(self) -> float:
@@ -235,6 +243,18 @@ def path_pose(s: np.ndarray, path: PersonPath) -> tuple[np.ndarray, np.ndarray]:
     pose = np.stack([x, y, heading], axis=-1)
     d_pose = np.stack([np.cos(heading), np.sin(heading), d_heading], axis=-1)
     return pose, d_pose
+
+
+def person_pace(felt_force_n: float, path: PersonPath) -> float:
+    """How fast the person's clock runs (1 = the profile on time, 0 =
+    waiting) for the pull ``felt_force_n`` (N) of the arm: 1 up to
+    ``path.yield_force_n``, falling linearly to 0 at ``path.stop_force_n``."""
+    f0, f1 = path.yield_force_n, path.stop_force_n
+    if felt_force_n <= f0 or math.isinf(f1):
+        return 1.0
+    if felt_force_n >= f1:
+        return 0.0
+    return (f1 - felt_force_n) / (f1 - f0)
 
 
 def person_hand_offsets(t: np.ndarray, path: PersonPath) -> tuple[np.ndarray, np.ndarray]:
@@ -308,22 +328,20 @@ def _fixed_frame(name, parent, X_PF):
     return FixedOffsetFrame(name, parent, X_PF)
 
 
-def person_trajectory(path: PersonPath, sample_s: float = 0.02) -> PiecewisePolynomial:
-    """The person's drive set-point (x, y, yaw offsets from the start, world)
-    as a cubic Hermite spline through the path sampled every ``sample_s``,
-    constant before the start and after the stop."""
-    end = path.start_s + path.duration_s
-    t = np.concatenate([[0.0], np.arange(path.start_s, end, sample_s), [end, end + 1.0]])
-    q, v = person_hand_offsets(t, path)
-    return PiecewisePolynomial.CubicHermite(t, q.T, v.T)
+def connect_person_drive(builder: DiagramBuilder, plant: MultibodyPlant, person: Person):
+    """Feeds the person's servos [q_d; v_d] along its path, at the pace the
+    arm's pull allows (:class:`handwalk.systems.person_walker.PersonWalker`).
+    Returns the walker."""
+    from handwalk.systems.person_walker import PersonWalker
 
-
-def connect_person_drive(builder: DiagramBuilder, plant: MultibodyPlant, person: Person) -> TrajectorySource:
-    """Feeds the person's servos [q_d; v_d] along its path."""
-    source = builder.AddSystem(TrajectorySource(person_trajectory(person.path), output_derivative_order=1))
-    source.set_name("person_path")
-    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(person.model))
-    return source
+    grip, tcp = person.bushing.frameA(), person.bushing.frameC()
+    walker = builder.AddSystem(PersonWalker(
+        grip.body(), tcp.body(), grip.GetFixedPoseInBodyFrame().translation(),
+        tcp.GetFixedPoseInBodyFrame().translation(), person.bushing.force_stiffness_constants()[0], person.path,
+    ))
+    builder.Connect(plant.get_body_poses_output_port(), walker.GetInputPort("body_poses"))
+    builder.Connect(walker.GetOutputPort("desired_state"), plant.get_desired_state_input_port(person.model))
+    return walker
 
 
 def person_hand_pose(plant: MultibodyPlant, plant_context, person: Person) -> RigidTransform:

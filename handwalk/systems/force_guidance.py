@@ -14,6 +14,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
+from handwalk.kinematics import arm_reach
 from handwalk.model import spec
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT
 from handwalk.walking.force_guidance import (
@@ -40,6 +41,13 @@ class ForceGuidance(LeafSystem):
         sensor frame (:mod:`handwalk.systems.sensors`).
     desired_hand_poses: the 24-vector hand command (world), whose rotation of
         the guided hand is the believed hand orientation.
+    torso_pose: the estimator's X_WT (12: R_WT row-major, p_WT). When
+        connected, the twist is kept within the arm's reach about the torso
+        (:func:`arm_reach.reach_bounded_velocity`,
+        :func:`arm_reach.reach_bounded_yaw_rate`): a hand led faster than
+        the body walks stops at the edge of its reach and waits for the
+        torso transition planner to walk the body after it, instead of
+        leaving the arm behind.
 
     Outputs
     -------
@@ -70,6 +78,9 @@ class ForceGuidance(LeafSystem):
         self._tare_samples = max(1, round(tare_duration_s / CONTROL_PERIOD_S))
         self._ft = self.DeclareVectorInputPort("wrist_ft", 6)
         self._hands = self.DeclareVectorInputPort("desired_hand_poses", HAND_COMMAND_SIZE)
+        self._torso = self.DeclareVectorInputPort("torso_pose", 12)
+        self._reach_centre = arm_reach.nominal_reach_centre_T(side)
+        self._R_TH0 = arm_reach.nominal_hand_rotation_T(side)
         self._twist = self.DeclareDiscreteState(6)
         self._wrench = self.DeclareDiscreteState(6)
         self._filtered = self.DeclareDiscreteState(6)
@@ -105,4 +116,18 @@ class ForceGuidance(LeafSystem):
         filtered_value = discrete_state.get_mutable_value(self._filtered)
         filtered = low_pass(filtered_value, tared, CONTROL_PERIOD_S, self._params.filter_time_constant_s)
         filtered_value[:] = filtered
-        discrete_state.get_mutable_value(self._twist)[:] = admittance_twist(filtered, np.zeros(6), self._params)
+        twist = admittance_twist(filtered, np.zeros(6), self._params)
+        if self._torso.HasValue(context):
+            twist = self._within_reach(twist, pose, self._torso.Eval(context))
+        discrete_state.get_mutable_value(self._twist)[:] = twist
+
+    def _within_reach(self, twist: np.ndarray, pose: np.ndarray, torso: np.ndarray) -> np.ndarray:
+        """The twist [ω; v] with its outward parts removed at the edge of the
+        arm's reach about the believed torso ``torso`` (12)."""
+        R_WT = torso[:9].reshape(3, 3)
+        out = np.array(twist, dtype=float)
+        out[3:] = arm_reach.reach_bounded_velocity(out[3:], pose[9:12], R_WT, torso[9:12], self._reach_centre,
+                                                   arm_reach.REACH_SEMI_AXES_M)
+        R_TH = R_WT.T @ pose[:9].reshape(3, 3) @ self._R_TH0.T  # the hand's turn from nominal, torso frame
+        out[2] = arm_reach.reach_bounded_yaw_rate(out[2], math.atan2(R_TH[1, 0], R_TH[0, 0]))
+        return out

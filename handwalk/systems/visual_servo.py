@@ -21,7 +21,7 @@ Its phases:
 4. *lift*: the hand rises by ``lift_height_m`` at ``lift_speed_m_s``.
 
 In every phase the commanded velocity is bounded to the arm's reach
-(:func:`handwalk.vision.servo.reach_bounded_velocity`): the hand command,
+(:func:`handwalk.kinematics.arm_reach.reach_bounded_velocity`): the hand command,
 taken in the believed torso frame, stays inside an ellipsoid about the
 nominal hand point (inside the arm's workspace), so the hand leads the body
 only as far as the arm IK can follow.
@@ -46,7 +46,8 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, unpack_hand
 from handwalk.vision.head_geometry import camera_poses_in_torso
-from handwalk.vision.servo import reach_bounded_velocity, servo_error_m, servo_velocity
+from handwalk.kinematics.arm_reach import reach_bounded_velocity
+from handwalk.vision.servo import servo_error_m, servo_velocity
 
 APPROACH, FINAL, CLOSING, LIFTING, DONE = 0, 1, 2, 3, 4
 _PHASE, _FRAMES_WITHIN, _LAST_FRAME, _PHASE_START, _GRASP_TIME = range(5)
