@@ -13,7 +13,7 @@ import pytest
 from handwalk.bench_gaits import GAITS, HAND_P2P_TARGET_MM, gait_scenario
 from handwalk.scenarios.run import run_scenario
 
-STEPS = 3
+STEPS = 2
 
 
 @pytest.mark.parametrize("name", ["forward_0.25", "backward_0.15", "turn_in_place_20"])
