@@ -42,14 +42,16 @@ class PersonWalker(LeafSystem):
     Output ``clock`` (2): the person's clock T (s) and the pace.
 
     Args:
-        plant: the finalized plant holding the person and the robot.
         person_hand_body, robot_hand_body: the bodies of the person's grip
-            and the robot's hand (BodyIndex lookups by the caller).
+            and of the robot's hand, in the plant whose body poses feed
+            ``body_poses``.
         p_PA, p_RC: the grip point in the person's hand body and the robot's
             hand TCP in its hand body (m): the two ends of the arm.
         stiffness_n_m: the arm's translational stiffness (N/m): the felt
             pull is this times the horizontal stretch.
         path: the person's path and pace limits.
+        period_s: how often the person decides the pace (s).
+        reaction_s: the felt pull's low-pass time constant (s).
     """
 
     def __init__(self, person_hand_body, robot_hand_body, p_PA, p_RC, stiffness_n_m: float, path: PersonPath,
