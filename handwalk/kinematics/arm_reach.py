@@ -86,6 +86,14 @@ def clamp_rotation(R_TH: np.ndarray, R_TN: np.ndarray, max_angle: float = REACH_
     return np.where(outside[..., None, None], turned, R), outside
 
 
+def _semi_axes(semi_axes_m) -> np.ndarray:
+    """The ellipsoid's semi-axes as an array, checked: three positive lengths (m)."""
+    semi = np.asarray(semi_axes_m, dtype=float)
+    if semi.shape != (3,) or not np.all(semi > 0.0):
+        raise ValueError(f"semi_axes_m must be 3 positive lengths, got {semi_axes_m!r}")
+    return semi
+
+
 def clamp_to_reach(p_TH: np.ndarray, p_TC: np.ndarray, semi_axes_m=REACH_SEMI_AXES_M) -> tuple[np.ndarray, np.ndarray]:
     """Hand points ``p_TH (..., 3)`` (m, torso frame) moved into the reach
     ellipsoid centred at ``p_TC (3,)`` with semi-axes ``semi_axes_m``.
@@ -96,9 +104,7 @@ def clamp_to_reach(p_TH: np.ndarray, p_TC: np.ndarray, semi_axes_m=REACH_SEMI_AX
     hand trajectory stays continuous. Returns the points and a mask
     ``(...,)`` of the ones moved.
     """
-    semi = np.asarray(semi_axes_m, dtype=float)
-    if semi.shape != (3,) or not np.all(semi > 0.0):
-        raise ValueError(f"semi_axes_m must be 3 positive lengths, got {semi_axes_m!r}")
+    semi = _semi_axes(semi_axes_m)
     p = np.asarray(p_TH, dtype=float)
     c = np.asarray(p_TC, dtype=float)
     u = (p - c) / semi
@@ -143,9 +149,7 @@ def reach_bounded_velocity(
     pose. Both come from the same dead-reckoned world, whose drift cancels in
     p_TH = R_WTᵀ (p_WH − p_WT).
     """
-    semi = np.asarray(semi_axes_m, dtype=float)
-    if semi.shape != (3,) or not np.all(semi > 0.0):
-        raise ValueError(f"semi_axes_m must be 3 positive lengths, got {semi_axes_m!r}")
+    semi = _semi_axes(semi_axes_m)
     if not 0.0 <= inner < 1.0:
         raise ValueError(f"inner must be in [0, 1), got {inner!r}")
     R_WT = np.asarray(R_WT, dtype=float)

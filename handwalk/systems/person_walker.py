@@ -22,6 +22,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.scenarios.world import PersonPath, person_hand_offsets, person_pace
+from handwalk.walking.filters import low_pass_gain, low_pass_step
 
 #: The person's reaction time: the time constant of the felt pull's low-pass
 #: (s). Human reaction to a haptic cue is 0.1-0.2 s.
@@ -68,8 +69,7 @@ class PersonWalker(LeafSystem):
         self._p_RC = np.asarray(p_RC, dtype=float)
         self._k = float(stiffness_n_m)
         self._path = path
-        self._period = float(period_s)
-        self._alpha = period_s / (reaction_s + period_s)
+        self._alpha = low_pass_gain(reaction_s, period_s)
         self._poses = self.DeclareAbstractInputPort("body_poses", person_hand_body.GetParentPlant()
                                                     .get_body_poses_output_port().Allocate())
         self._state = self.DeclareDiscreteState(np.array([0.0, 1.0, 0.0, 0.0]))
@@ -91,7 +91,7 @@ class PersonWalker(LeafSystem):
         x = context.get_discrete_state(self._state).get_value()
         now = context.get_time()
         clock = x[_CLOCK] + x[_PACE] * (now - x[_DECIDED])
-        felt = x[_FELT] + self._alpha * (self.felt_pull(context) - x[_FELT])
+        (felt,) = low_pass_step((x[_FELT],), (self.felt_pull(context),), self._alpha)
         pace = person_pace(felt, self._path) if now >= self._path.start_s else 1.0
         discrete_state.get_mutable_vector(self._state).SetFromVector([clock, pace, felt, now])
 
