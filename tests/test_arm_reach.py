@@ -94,3 +94,43 @@ def test_rotations_beyond_the_angle_turn_back_to_it_about_the_same_axis():
     np.testing.assert_allclose(axis, w[turned] / angle[turned, None], atol=1e-9)
     with pytest.raises(ValueError, match="max_angle"):
         arm_reach.clamp_rotation(R, R_TN, 0.0)
+
+
+def test_the_wrist_centre_is_where_the_three_wrist_axes_meet():
+    """wrist_centre_T of the FK hand pose is the chain's wrist joint origin,
+    at random arm angles (seeded), and the shoulder centre is its first
+    joint's: the two points the arm's length is measured between."""
+    rng = np.random.default_rng(7)
+    for side in ("l", "r"):
+        c = arm_chain(side)
+        for q in rng.uniform(-1.0, 1.0, (20, 7)):
+            R, p = c.forward(q)
+            _, joints = c.joint_frames(q)
+            np.testing.assert_allclose(arm_reach.wrist_centre_T(np.asarray(R), np.asarray(p)), joints[4], atol=1e-12)
+            np.testing.assert_allclose(arm_reach.shoulder_centre_T(side), joints[0], atol=1e-12)
+
+
+def test_the_lowering_brings_the_wrist_onto_the_reach_and_no_further():
+    """For random wrist points (seeded) below and beside the shoulder, Δ =
+    lowering_into_reach(d) is the least lowering: |d + Δẑ| = reach when Δ > 0
+    (up to rounding), a point already within reach needs none, and a point
+    beyond reach horizontally, or above the shoulder, gets none (lowering
+    cannot help it)."""
+    rng = np.random.default_rng(11)
+    reach = arm_reach.WRIST_REACH_M
+    d = rng.uniform([-0.5, -0.5, -0.6], [0.5, 0.5, 0.1], (2000, 3))
+    delta = arm_reach.lowering_into_reach(d)
+    lowered = d + delta[:, None] * np.array([0.0, 0.0, 1.0])
+    horizontal = np.hypot(d[:, 0], d[:, 1])
+    helped = delta > 0.0
+    assert helped.any() and (~helped).any()
+    np.testing.assert_allclose(np.linalg.norm(lowered[helped], axis=1), reach, atol=1e-12)
+    assert np.all(d[helped, 2] < 0.0) and np.all(horizontal[helped] <= reach)
+    within = np.linalg.norm(d, axis=1) <= reach
+    assert np.all(delta[within] == 0.0)
+    assert np.all(delta[horizontal > reach] == 0.0)
+    # The least: a little less lowering leaves the wrist out of reach.
+    short = d[helped] + (delta[helped] - 1e-6)[:, None] * np.array([0.0, 0.0, 1.0])
+    assert np.all(np.linalg.norm(short, axis=1) > reach)
+    with pytest.raises(ValueError):
+        arm_reach.lowering_into_reach(d, reach=0.0)

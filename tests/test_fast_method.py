@@ -246,3 +246,51 @@ def test_still_hands_behind_a_walking_plan_are_planned_at_the_arms_reach(stride,
         p_TH_ref = np.einsum("nji,nj->ni", ref.R_WT, ref.p_WH[k] - ref.p_WT)
         u = (p_TH_ref - arm_reach.nominal_reach_centre_T(s)) / np.asarray(arm_reach.REACH_SEMI_AXES_M)
         assert np.linalg.norm(u, axis=1).max() < 1.0 + 0.05 / min(arm_reach.REACH_SEMI_AXES_M)
+
+
+def test_a_low_far_fixed_hand_sinks_the_torso_until_the_wrist_is_within_reach():
+    """Stepping in place with the right hand fixed at the forward-outward-low
+    corner of the ±6 cm box: the sway to the left foot would straighten the
+    elbow. The first plan sinks the torso (torso_lowering > 0, at most the
+    cap), from the standing height with zero vertical velocity, to the
+    gait's height less the lowering after lowering_blend_s; with it, every
+    wrist centre of the generated joint angles up to the first touchdown is
+    within WRIST_REACH_M of its shoulder, up to the Eq. 5 shifts of the
+    torso after the lowering was chosen (< 5 mm). With the hands at their
+    nominal points the plan keeps the gait's height exactly."""
+    from handwalk.scenarios.posture import initial_posture
+    from handwalk.systems.hand_pose_vector import HAND_SLOT
+
+    posture = initial_posture()  # the scenarios' start: the nominal hand points
+    R_BH = np.stack([posture.hand_poses[HAND_SLOT[s]][:9].reshape(3, 3) for s in SIDES])
+    p_BH = np.stack([posture.hand_poses[HAND_SLOT[s]][9:12] for s in SIDES])
+    params = gait.GaitParams()
+    (xl, yl, _), (xr, yr, _) = posture.footprints
+    left, right = gait.standing_footprint("l", xl, yl, 0.0), gait.standing_footprint("r", xr, yr, 0.0)
+    walk = gait.plan_steps(1.5, left, right, gait.walk_targets(3, 0.0, 0.0, "r", 0.5 * abs(yl - yr),
+                                                               start=(0.5 * (xl + xr), 0.5 * (yl + yr), 0.0)), params)
+    method = fm.FastMethodParams()
+    p_corner = np.array(p_BH, dtype=float)
+    p_corner[SIDES.index("r")] += (0.06, -0.06, -0.06)
+    for p_hands, lowers in ((p_BH, False), (p_corner, True)):
+        hands = fm.ConstantHands(R_BH, p_hands)
+        stand = fm.standing_reference(left, right, hands, 0.0, params)
+        ref, report = fm.generate(walk, hands, stand, 0.0, method)
+        z_gait, _ = gait.torso_height_yaw(walk, ref.t0 + ref.dt * np.arange(ref.p_WT.shape[0]))
+        if not lowers:
+            assert report.torso_lowering == 0.0
+            np.testing.assert_array_equal(ref.p_WT[:, 2], z_gait)
+            continue
+        assert 0.0 < report.torso_lowering <= method.max_torso_lowering
+        assert ref.p_WT[0, 2] == pytest.approx(stand.p_WT[0, 2], abs=1e-12)
+        # Zero vertical velocity at the start: the first sample's change is the
+        # cubic's quadratic term, 3 (dt / T)² Δ.
+        first_change = 3.0 * (ref.dt / method.lowering_blend_s) ** 2 * report.torso_lowering
+        assert ref.v_WT[0, 2] == 0.0 and abs(ref.p_WT[1, 2] - ref.p_WT[0, 2]) <= first_change + 1e-12
+        settled = int(round(method.lowering_blend_s / ref.dt))
+        np.testing.assert_allclose(ref.p_WT[settled:, 2], z_gait[settled:] - report.torso_lowering, atol=1e-12)
+        n = int(np.searchsorted(ref.t0 + ref.dt * np.arange(ref.p_WT.shape[0]), walk.steps[0].t_touchdown))
+        R_TH, p_TH = chain.arm_chain("r").forward(ref.q[settled:n, robot.ARM["r"]])
+        d = arm_reach.wrist_centre_T(np.asarray(R_TH), np.asarray(p_TH)) - arm_reach.shoulder_centre_T("r")
+        assert np.linalg.norm(d, axis=1).max() <= arm_reach.WRIST_REACH_M + 5e-3
+        assert report.zmp_error_max[report.best_iteration] < 2e-3

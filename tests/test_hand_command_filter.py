@@ -16,6 +16,7 @@ from handwalk.scenarios.posture import initial_posture, standing_reference
 from handwalk.systems.compensator import BalanceCompensator, CompensatorSettings
 from handwalk.systems.hand_commands import HandCommandFilter, moved_start_poses
 from handwalk.systems.hand_pose_vector import HAND_SLOT, pack_pose
+from handwalk.walking import fast_method as fm
 from handwalk.walking import hand_filter as hf
 from handwalk.walking.reference import REF, ConstantBalanceReference
 
@@ -130,3 +131,32 @@ def test_a_command_that_is_not_finite_passes_to_the_compensator_and_leaves_the_f
     np.testing.assert_array_equal(rig.filtered(), rig.posture.hand_poses)
     counters = rig.comp.GetOutputPort("counters").Eval(rig.comp.GetMyContextFromRoot(rig.simulator.get_context()))
     assert counters[0] >= 1  # REJECTED
+
+
+def test_the_position_deficit_predicts_where_the_filter_takes_a_held_jump():
+    """The prediction the pattern generator makes from the filter's
+    ``position_deficit`` (fast_method.ExtrapolatedHands with the deficit, the
+    command's velocity zero) is the filter's own future output: with the
+    command held after the jump, the output is the command less a deficit
+    that the filter decays by the exact solution, so the two agree to
+    rounding (1e-9 m) at every later tick, read 50 ms into the jump."""
+    params = hf.JumpFilterParams()
+    rig = FilteredRig(params, with_compensator=False)
+    target = moved_start_poses(rig.posture.hand_poses, ["l", "r"], (0.06, -0.06, -0.06), 0.0)
+    rig.command_hands(target)
+    rig.simulator.AdvanceTo(0.0505)
+    ctx = rig.filter.GetMyContextFromRoot(rig.simulator.get_context())
+    owed = rig.filter.GetOutputPort("position_deficit").Eval(ctx).reshape(2, 2, 3)
+    out = rig.filtered()
+    R0 = np.stack([out[HAND_SLOT[s]][:9].reshape(3, 3) for s in ("l", "r")])
+    p0 = np.stack([out[HAND_SLOT[s]][9:12] for s in ("l", "r")])
+    assert np.linalg.norm(owed[1, 0]) > 0.05  # most of the 10 cm jump is still owed
+    t0 = 0.0505
+    hands = fm.ExtrapolatedHands(R0, p0, np.zeros((2, 3)), t0, 10.0, owed[:, 0], owed[:, 1], params.omega)
+    times = t0 + 0.01 * np.arange(1, 120)
+    _, p_pred = hands.poses(times)
+    for i, t in enumerate(times):
+        rig.simulator.AdvanceTo(t)
+        out = rig.filtered()
+        for k, s in enumerate(("l", "r")):
+            assert np.abs(out[HAND_SLOT[s]][9:12] - p_pred[k, i]).max() < 1e-9

@@ -21,11 +21,12 @@ H = 0.06
 CASES = [
     {"moving": ["r"], "offset_m": [-H, H, -H], "yaw_deg": 0.0},
     {"moving": ["l"], "offset_m": [H, -H, H], "yaw_deg": 0.0},
-    {"moving": ["l", "r"], "offset_m": [H, H, H], "yaw_deg": 0.0},
+    # Forward, low, outward for the right hand: the sway to the left foot
+    # would straighten the right elbow, and the plan sinks the torso
+    # (fast_method.torso_lowering).
+    {"moving": ["l", "r"], "offset_m": [H, -H, -H], "yaw_deg": 0.0},
     {"moving": ["r"], "offset_m": [0.0, 0.0, 0.0], "yaw_deg": -20.0},
 ]
-# The forward-outward-low corners of the box fail (one IK emergency: the
-# torso's sway straightens the elbow); the bench's hand grid reports them.
 STEPS = 2
 
 

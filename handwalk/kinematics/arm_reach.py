@@ -21,6 +21,14 @@ Two users:
   the arm cannot put its mass anywhere else, and an arm IK asked for an
   unreachable point folds through its singularities between samples, which
   puts a spurious kick into the multibody ZMP.
+
+The ellipsoid is a comfortable reach, not the arm's length. The arm's length
+bounds the wrist centre W, where the three wrist axes meet: an arm with a
+spherical wrist puts the hand at any orientation for which |p_TW − p_TS| ≤
+upper arm + forearm (S the shoulder centre). :func:`wrist_centre_T` and
+:func:`lowering_into_reach` let the pattern generator bend the legs when a
+low, far hand would straighten the elbow (the fixed-hand experiment at the
+forward-outward-low corner of the hand box, with the sway away from it).
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ import math
 import numpy as np
 
 from handwalk.kinematics.rotations import exp_so3, log_so3
+from handwalk.model import spec
 
 #: The ellipsoid's centre from the nominal hand point (m, torso frame).
 REACH_CENTRE_OFFSET_M = (0.0, 0.0, 0.05)
@@ -40,6 +49,14 @@ REACH_SEMI_AXES_M = (0.14, 0.18, 0.17)
 #: frame that the prediction keeps (rad): beyond the ±20° of the hand-grid
 #: experiment and the walking sway, inside the wrist's range.
 REACH_ANGLE_RAD = math.radians(30.0)
+#: The elbow bend the walking plan keeps at the least (rad): the compensator
+#: moves the torso by centimetres about the plan, and the arm IK's damping
+#: slows it within a few degrees of the straight elbow.
+ELBOW_MARGIN_RAD = 0.6
+#: The wrist centre's distance from the shoulder centre at that bend (m), by
+#: the law of cosines over the upper arm and the forearm.
+WRIST_REACH_M = math.sqrt(spec.UPPER_ARM ** 2 + spec.FOREARM ** 2
+                          + 2.0 * spec.UPPER_ARM * spec.FOREARM * math.cos(ELBOW_MARGIN_RAD))
 
 
 @functools.cache
@@ -84,6 +101,43 @@ def clamp_rotation(R_TH: np.ndarray, R_TN: np.ndarray, max_angle: float = REACH_
     w_clamped = w * (max_angle / np.maximum(theta, max_angle))[..., None]
     turned = np.einsum("ij,...jk->...ik", R_TN, exp_so3(w_clamped))
     return np.where(outside[..., None, None], turned, R), outside
+
+
+@functools.cache
+def shoulder_centre_T(side: str) -> np.ndarray:
+    """p_TS ``(3,)``: the ``side`` arm's shoulder centre, where its first three
+    axes meet (m, torso frame)."""
+    from handwalk.kinematics.chain import arm_chain
+
+    _, p = arm_chain(side).joint_frames(np.zeros(7))
+    p_TS = np.array(p[0], dtype=float)
+    p_TS.setflags(write=False)
+    return p_TS
+
+
+def wrist_centre_T(R_TH: np.ndarray, p_TH: np.ndarray) -> np.ndarray:
+    """p_TW ``(..., 3)``: the wrist centre of hand TCP poses ``R_TH (..., 3, 3)``,
+    ``p_TH (..., 3)`` (m, torso frame). The TCP lies ``spec.WRIST_TO_TCP`` from
+    the wrist centre along the hand frame's −z."""
+    return np.asarray(p_TH, dtype=float) + spec.WRIST_TO_TCP * np.asarray(R_TH, dtype=float)[..., :, 2]
+
+
+def lowering_into_reach(d_SW: np.ndarray, reach: float = WRIST_REACH_M) -> np.ndarray:
+    """The least lowering Δ ≥ 0 (m) of the torso, at fixed world hands, that
+    brings wrist centres at ``d_SW (..., 3)`` (m, from the shoulder centre,
+    torso axes, z up) within ``reach`` (m) of the shoulder: the smallest Δ
+    with |d_SW + Δ ẑ| ≤ reach.
+
+    With h² = reach² − d_x² − d_y², that is max(0, −d_z − h). Lowering cannot
+    help a wrist too far away horizontally (h² < 0) nor one too high (it only
+    moves the wrist up): both give 0, and the arm's other bounds handle them.
+    """
+    if not (math.isfinite(reach) and reach > 0.0):
+        raise ValueError(f"reach must be positive, got {reach!r}")
+    d = np.asarray(d_SW, dtype=float)
+    h2 = reach ** 2 - d[..., 0] ** 2 - d[..., 1] ** 2
+    h = np.sqrt(np.maximum(h2, 0.0))
+    return np.where(h2 >= 0.0, np.maximum(-d[..., 2] - h, 0.0), 0.0)
 
 
 def _semi_axes(semi_axes_m) -> np.ndarray:

@@ -151,6 +151,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
     walking_systems = {}
     if scenario.walking.enabled:
         generator, walking_systems = _add_walking(builder, scenario, posture, walk, hand_command)
+        builder.Connect(hand_filter.GetOutputPort("position_deficit"), generator.GetInputPort("hand_deficit"))
         reference = generator.reference_output()
         # Start exactly on the generator's standing reference, which places
         # the torso so that the centre of mass is over the feet.
@@ -461,7 +462,8 @@ def _add_walking(builder: DiagramBuilder, scenario: Scenario, posture: InitialPo
     its ZMP plan moves the arms' mass with them."""
     w = scenario.walking
     generator = builder.AddSystem(
-        WalkingPatternGenerator(walk.left, walk.right, posture.hand_poses, gait_params=walk.params)
+        WalkingPatternGenerator(walk.left, walk.right, posture.hand_poses, gait_params=walk.params,
+                                jump_omega=scenario.hand_command.jump_omega_rad_s)
     )
     builder.Connect(hand_command, generator.desired_hand_poses_input())
     if scenario.planner is not None:

@@ -206,6 +206,11 @@ class HandCommandFilter(LeafSystem):
 
     Input ``raw_hand_poses`` (24), output ``desired_hand_poses`` (24), both
     [R_WHl, p_WHl, R_WHr, p_WHr], world.
+    Output ``position_deficit`` (12): per hand, l then r, the part of the
+    command's position not passed yet, d = p_raw − p_out (m, world), and its
+    rate ḋ (m/s), after this tick: what the pattern generator needs to
+    predict where the output goes while the command holds
+    (:class:`handwalk.walking.fast_method.ExtrapolatedHands`).
     State (discrete, 48): per hand the last raw command and the position and
     rotation deficits with their rates, starting from ``initial_hand_poses``
     (where the robot's hands are at t = 0) and zero deficits.
@@ -232,6 +237,10 @@ class HandCommandFilter(LeafSystem):
         )
         self._output = self.DeclareVectorOutputPort(
             "desired_hand_poses", HAND_COMMAND_SIZE, self._calc_output,
+            prerequisites_of_calc={self._tick.ticket()},
+        )
+        self._deficit = self.DeclareVectorOutputPort(
+            "position_deficit", 12, self._calc_deficit,
             prerequisites_of_calc={self._tick.ticket()},
         )
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
@@ -267,6 +276,12 @@ class HandCommandFilter(LeafSystem):
 
     def _calc_output(self, context, output):
         output.SetFromVector(self._tick.Eval(context)[1])
+
+    def _calc_deficit(self, context, output):
+        new_x = self._tick.Eval(context)[0]
+        x = context.get_discrete_state(self._state).get_value() if new_x is None else new_x
+        n = _FILTER_HAND_SIZE
+        output.SetFromVector(np.concatenate([x[12:18], x[n + 12:n + 18]]))
 
     def _update(self, context, discrete_state):
         new_x, _ = self._tick.Eval(context)

@@ -117,6 +117,11 @@ class WalkingPatternGenerator(LeafSystem):
         hands' desired world poses now (the command the compensator holds
         them at), carried on at their filtered velocity until the plan's
         last touchdown (:func:`fast_method.prediction_horizon`), then held.
+    Input ``hand_deficit`` (12, optional): the jump filter's position
+        deficit and its rate per hand (:class:`HandCommandFilter`
+        ``position_deficit``), decaying at ``jump_omega`` (rad/s); while the
+        filter spreads a jump, the prediction goes on to where the command
+        is (:class:`fast_method.ExtrapolatedHands`). Unconnected: none.
     Output ``reference`` (abstract): the current :class:`WalkingReference`.
     Output ``generation_log`` (abstract): the :class:`GenerationLog`.
 
@@ -134,6 +139,7 @@ class WalkingPatternGenerator(LeafSystem):
         gait_params=None,
         params: fm.FastMethodParams = fm.FastMethodParams(),
         check_period: float = CHECK_PERIOD_S,
+        jump_omega: float = 0.0,
     ):
         super().__init__()
         self.set_name("pattern_generator")
@@ -153,6 +159,8 @@ class WalkingPatternGenerator(LeafSystem):
         self._filter_alpha = self._check_period / (HAND_VELOCITY_FILTER_S + self._check_period)
         self._plan_port = self.DeclareAbstractInputPort("step_plan", Value[object](None))
         self._hands_port = self.DeclareVectorInputPort("desired_hand_poses", HAND_COMMAND_SIZE)
+        self._deficit_port = self.DeclareVectorInputPort("hand_deficit", 12)
+        self._jump_omega = float(jump_omega)
         self.DeclareAbstractOutputPort(
             "reference",
             lambda: Value[object](standing),
@@ -218,9 +226,17 @@ class WalkingPatternGenerator(LeafSystem):
         wall0 = time.perf_counter()
         try:
             now = _hands_from_vector(hands_now)
+            v_WH = np.reshape(v_est, (2, 3))
+            deficit = rate = None
+            if self._deficit_port.HasValue(context):
+                owed = np.reshape(self._deficit_port.Eval(context), (2, 2, 3))
+                if np.isfinite(owed).all():
+                    deficit, rate = owed[:, 0], owed[:, 1]
+                    v_WH = v_WH + rate  # the output's velocity plus the deficit's is the command's
             hands = fm.ExtrapolatedHands(
-                now.R_WH, now.p_WH, np.reshape(v_est, (2, 3)), context.get_time(),
+                now.R_WH, now.p_WH, v_WH, context.get_time(),
                 fm.prediction_horizon(plan, context.get_time()),
+                deficit, rate, self._jump_omega,
             )
             reference, report = fm.generate(plan, hands, memory.reference, context.get_time(), self._params)
         except (fm.GenerationError, ValueError) as err:

@@ -50,7 +50,7 @@ from handwalk.kinematics.chain import rpy_matrix
 from handwalk.kinematics.leg_ik import solve_leg_ik
 from handwalk.kinematics.rotations import rot_z
 from handwalk.model import robot, spec
-from handwalk.walking import gait
+from handwalk.walking import gait, hand_filter
 from handwalk.walking.gait import SIDES, GaitParams, StepPlan, Footprint
 from handwalk.walking.reference import WalkingReference
 from handwalk.walking.tridiagonal import correction_holding_start, solve_zmp_correction
@@ -75,6 +75,11 @@ class FastMethodParams:
         default 0.1 tracks the ZMP poorly, DESIGN.md).
     lipm_height: CoM height of the LIPM (m); None for the nominal posture's.
     arm_ik: parameters of the Eq. 7 arm IK.
+    max_torso_lowering: the most the torso may sink below the gait's height
+        to keep the hands within the arms' length (m; see
+        :func:`torso_lowering`); 0 never.
+    lowering_blend_s: the time over which the torso moves to a new lowering
+        (s), from its current height and vertical velocity.
     """
 
     dt: float = DT
@@ -83,6 +88,8 @@ class FastMethodParams:
     lipm_R: float = 1e-4
     lipm_height: float | None = None
     arm_ik: ArmIkParams = ArmIkParams(max_iterations=30, position_tolerance=2e-6, rotation_tolerance=2e-5)
+    max_torso_lowering: float = 0.05
+    lowering_blend_s: float = 0.8
 
     def __post_init__(self):
         if not self.dt > 0.0:
@@ -93,6 +100,10 @@ class FastMethodParams:
             raise ValueError(f"tolerance must be positive, got {self.tolerance}")
         if not self.lipm_R > 0.0:
             raise ValueError(f"lipm_R must be positive, got {self.lipm_R}")
+        if not 0.0 <= self.max_torso_lowering <= 0.2:
+            raise ValueError(f"max_torso_lowering must be in [0, 0.2] m, got {self.max_torso_lowering}")
+        if not self.lowering_blend_s > 0.0:
+            raise ValueError(f"lowering_blend_s must be positive, got {self.lowering_blend_s}")
 
 
 # ---------------------------------------------------------------------------
@@ -136,18 +147,35 @@ class ExtrapolatedHands:
     """The paper's hand prediction (Sec. 6): the current command carried on
     at its current linear velocity over the next ``horizon`` seconds (one
     step), then held. R_WH ``(2, 3, 3)``, p_WH ``(2, 3)`` m at time t0 (s),
-    v_WH ``(2, 3)`` m/s; orientations are held."""
+    v_WH ``(2, 3)`` m/s; orientations are held.
+
+    The command the controllers hold the hands at comes through the jump
+    filter (:mod:`hand_filter`). While it spreads a jump, its output still
+    owes the command a deficit d ``(2, 3)`` (m) with rate ḋ ``(2, 3)`` (m/s),
+    which decays as d̈ = −2ω ḋ − ω² d (ω = ``omega``, rad/s): the
+    prediction adds what the filter will yet pass, d(0) − d(τ), so that a
+    hand commanded at t = 0 to a far point is planned there, not where the
+    filter has it on the first tick. v_WH is then the command's velocity
+    (the output's plus ḋ)."""
 
     R_WH: np.ndarray
     p_WH: np.ndarray
     v_WH: np.ndarray
     t0: float
     horizon: float
+    deficit: np.ndarray | None = None
+    deficit_rate: np.ndarray | None = None
+    omega: float = 0.0
 
     def poses(self, t):
         t = np.asarray(t, dtype=float)
         ahead = np.clip(t - self.t0, 0.0, self.horizon)[None, :, None]
         p = np.asarray(self.p_WH)[:, None, :] + np.asarray(self.v_WH)[:, None, :] * ahead
+        if self.deficit is not None and np.any(self.deficit):
+            d0 = np.asarray(self.deficit, dtype=float).ravel().tolist()
+            r0 = np.asarray(self.deficit_rate, dtype=float).ravel().tolist()
+            later = [hand_filter.decay(d0, r0, self.omega, tau)[0] for tau in np.maximum(t - self.t0, 0.0).tolist()]
+            p = p + (np.asarray(d0)[None, :] - np.asarray(later)).reshape(t.shape[0], 2, 3).transpose(1, 0, 2)
         return np.broadcast_to(np.asarray(self.R_WH)[:, None], (2, t.shape[0], 3, 3)), p
 
 
@@ -261,6 +289,53 @@ def solve_whole_body(
         info["arm_ok"][k] = arm.ok
         info["hand_error"][k] = arm.position_error
     return q, info
+
+
+def torso_lowering(targets: Targets, p_WT: np.ndarray, max_lowering: float, n_next: int) -> float:
+    """How far the torso must sink below the positions ``p_WT (N, 3)`` (m;
+    upright at yaw_T) for every predicted hand of ``targets`` to lie within
+    its arm's length, capped at ``max_lowering`` (m).
+
+    The paper lets the hands decide the torso's motion. With the feet fixed,
+    the one free direction that brings a low, far hand closer to the
+    shoulder without moving the ZMP is down: a hand held ahead, outward and
+    low, with the walking sway carrying the torso away from it, straightens
+    the elbow (:data:`arm_reach.WRIST_REACH_M`), and a few centimetres of
+    knee bend give it back. The largest lowering any sample needs
+    (:func:`arm_reach.lowering_into_reach`) holds for the whole plan, so the
+    torso's height changes only at the step rate of the plans.
+
+    Only the samples up to ``n_next`` count: the next step, over which the
+    paper trusts its hand prediction (Sec. 6). Later, a still prediction of
+    hands that will move with the body falls behind the walking torso and
+    through every depth of reach on its way out; the later plans see where
+    the hands really go."""
+    R_WT = rot_z(targets.yaw_T[:n_next])
+    need = 0.0
+    for k, s in enumerate(SIDES):
+        p_TH = np.einsum("nji,nj->ni", R_WT, targets.p_WH[k, :n_next] - p_WT[:n_next])
+        R_TH = np.einsum("nji,njk->nik", R_WT, targets.R_WH[k, :n_next])
+        d_SW = arm_reach.wrist_centre_T(R_TH, p_TH) - arm_reach.shoulder_centre_T(s)
+        need = max(need, float(arm_reach.lowering_into_reach(d_SW).max()))
+    return min(need, max_lowering)
+
+
+def lowered_heights(t: np.ndarray, z_T: np.ndarray, z_now: float, zd_now: float, lowering: float,
+                    blend_s: float) -> np.ndarray:
+    """Torso heights ``(N,)`` (m) at times ``t (N,)`` from the gait's
+    heights ``z_T (N,)``: the offset from them moves from its current value
+    (``z_now − z_T[0]``, rate ``zd_now`` less the gait's) to −``lowering``
+    along a cubic Hermite over ``blend_s`` (s), then stays; position and
+    velocity are continuous with the current torso."""
+    dt = t[1] - t[0]
+    start = z_now - z_T[0]
+    rate = zd_now - (z_T[1] - z_T[0]) / dt
+    if start == 0.0 and rate == 0.0 and lowering == 0.0:
+        return z_T
+    knots = np.array([t[0], t[0] + blend_s])
+    offset, _ = _hermite(knots, np.array([[start], [-lowering]]), np.array([[rate], [0.0]]),
+                         np.minimum(t, knots[1]))
+    return z_T + offset[:, 0]
 
 
 def hands_within_reach(targets: Targets, p_WT: np.ndarray) -> tuple[Targets, int]:
@@ -402,6 +477,9 @@ class GenerationReport:
     hands_clamped: hand samples whose prediction lay beyond the arm's reach
         about the initial torso trajectory and was moved onto its edge
         (:func:`hands_within_reach`).
+    torso_lowering: how far the plan sinks the torso below the gait's
+        height at the window's end to keep the hands within the arms'
+        length (m; :func:`torso_lowering`).
     """
 
     zmp_error_max: tuple[float, ...]
@@ -414,6 +492,7 @@ class GenerationReport:
     hand_error_max: float
     arm_ik_ok: bool
     hands_clamped: int = 0
+    torso_lowering: float = 0.0
 
 
 def _velocities(x: np.ndarray, dt: float, v0: np.ndarray) -> np.ndarray:
@@ -708,6 +787,11 @@ def generate(
             qs[:, robot.ARM["r"]] = robot.mirror_arm(previous.q[src][:, robot.ARM["l"]])
         q0 += w[:, None] * qs
     p_WT = np.column_stack([xy, targets.z_T])
+    t_next = plan.steps[0].t_touchdown if plan.steps else plan.t_end
+    lowering = torso_lowering(targets, p_WT, params.max_torso_lowering, int(np.searchsorted(t, t_next, side="right")))
+    targets = dataclasses.replace(targets, z_T=lowered_heights(
+        t, targets.z_T, previous.p_WT[k0, 2], previous.v_WT[k0, 2], lowering, params.lowering_blend_s))
+    p_WT[:, 2] = targets.z_T
     targets, hands_clamped = hands_within_reach(targets, p_WT)
     q, info = solve_whole_body(p_WT, targets, q0, params.arm_ik)
 
@@ -752,6 +836,7 @@ def generate(
         hand_error_max=hand_error,
         arm_ik_ok=bool(info["arm_ok"].all()),
         hands_clamped=hands_clamped,
+        torso_lowering=lowering,
     )
     return ref, report
 
