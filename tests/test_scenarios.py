@@ -195,3 +195,37 @@ def test_model_error_pair(name, falls):
     else:
         assert m["steps"] == 10
         assert m["hand_error_mm"]["right"]["p2p"] <= 5.0
+
+
+@pytest.mark.parametrize("tilt_deg", [(3.0, 0.0), (0.0, -3.0)], ids=["roll_3", "pitch_-3"])
+def test_on_a_tilted_floor_every_touchdown_is_a_planned_step_and_the_floor_is_learnt(tilt_deg):
+    """fixed_hand, two steps, on a floor tilted 3° in roll or pitch, with the
+    default sensor noise. The robot starts with its soles flat on the floor
+    but the estimator knows only their positions and headings: it learns
+    the floor from the start, so the compensator never lifts a foot off a
+    slope it does not know (it did, on roll: the robot rocked from one
+    foot to the other before the first step, two landings no plan had).
+    The ground truth counts exactly the planned touchdowns, the estimator
+    the same; no fall, no IK emergency; and the learnt floor's normal is
+    within 5 mrad (the IMU's 2 mrad orientation noise, the leg chain's
+    encoders) of the true one."""
+    import math
+
+    from handwalk.scenarios.metrics import ground_truth_touchdowns
+
+    s = _scenario("fixed_hand", ground_tilt_deg=list(tilt_deg))
+    s.walking.num_steps = 2
+    s.duration_s = s.walking.start_s + 2 * s.walking.period_s + 0.6
+    result = run_scenario(s, out_dir=None, record=False)
+    m = result.metrics
+    assert not m["fell"] and m["ik_emergencies"] == 0
+    touchdowns = ground_truth_touchdowns(result.series["t_contact"], result.series["foot_fz"])
+    assert len(touchdowns) == m["steps"] == m["estimated_steps"] == 2
+    assert all(result.series["t_contact"][n] > s.walking.start_s for n, _ in touchdowns)
+    estimator = result.built.systems["estimator"]
+    plane = estimator.GetOutputPort("ground_plane").Eval(estimator.GetMyContextFromRoot(result.context))
+    roll, pitch = (math.radians(a) for a in tilt_deg)
+    from pydrake.math import RollPitchYaw
+
+    n_true = RollPitchYaw(roll, pitch, 0.0).ToRotationMatrix().matrix()[:, 2]
+    assert math.acos(min(1.0, float(np.dot(plane[:3], n_true)))) < 5e-3

@@ -153,6 +153,7 @@ class DeadReckoningEstimator(LeafSystem):
             poses[12 * k0 : 12 * k0 + 9].tolist(), poses[12 * k0 + 9 : 12 * k0 + 12].tolist())))
         self._ground_sum = self.DeclareDiscreteState(4)
         self._ground_count = self.DeclareDiscreteState(1)  # −1 once held
+        self._ground_both_stood = self.DeclareDiscreteState(1)  # 1 once a sample had both feet loaded
         self._lifted_at = self.DeclareDiscreteState(BasicVector([-math.inf, -math.inf]))  # s, per foot
         # The attitude filter: estimate, last gyro reading, ticks since the
         # start (counted while the start-up gain 1/k exceeds K).
@@ -247,12 +248,20 @@ class DeadReckoningEstimator(LeafSystem):
         #    from this tick's attitude and leg chain; then held.
         #    Meanwhile the standing feet are laid onto it: only their x, y,
         #    heading and the anchor's height are given at the start, their
-        #    tilt is learnt. (Before the plant's first step the forces read
-        #    zero, and in the first ticks a foot may read less than the
-        #    touchdown load: learning waits for both feet to stand.)
+        #    tilt is learnt. The robot starts standing on both feet, but
+        #    before the plant's first step the forces read zero and in the
+        #    first ticks a foot may read less than the touchdown load: until
+        #    both feet have read it, a tick with neither foot loaded learns
+        #    too (the start), and one with one foot loaded neither learns nor
+        #    holds. Waiting for both instead, a foot that the compensator
+        #    lifts off a slope it does not know yet never loads.
         ground_count = discrete_state.get_mutable_value(self._ground_count)
         if ground_count[0] >= 0.0:
+            both_stood = discrete_state.get_mutable_value(self._ground_both_stood)
+            starting = not any(contact) and both_stood[0] == 0.0
             if all(contact):
+                both_stood[0] = 1.0
+            if all(contact) or starting:
                 R_WS = sole_in_world(R_WT, p_WT, *soles[anchor])[0]
                 sums = discrete_state.get_mutable_value(self._ground_sum)
                 sums[:] = [a + b for a, b in zip(sums.tolist(), ground_plane_of_sole(R_WS, poses[anchor][9:12]))]
@@ -264,7 +273,7 @@ class DeadReckoningEstimator(LeafSystem):
                     poses_value[12 * j : 12 * j + 12] = (*R_j, *p_j)
                 discrete_state.get_mutable_value(self._footprints)[:] = self._footprints_of(
                     poses_value.tolist())
-            elif any(contact) and ground_count[0] > 0.0:
+            elif any(contact) and both_stood[0] > 0.0:
                 ground_count[0] = -1.0  # a step began: held from now on
         # 5. The torso position's tracker.
         pose_value = discrete_state.get_mutable_value(self._pose)
