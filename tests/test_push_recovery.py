@@ -65,3 +65,42 @@ def test_the_hand_stays_at_its_input_during_the_recovery(recovering):
     assert stats["max"] < HAND_BOUND_MM
     torso_travel = np.ptp(s["p_WT"][after, 0]) * 1e3
     assert torso_travel > 2.0 * stats["max"]  # the body did move: the bound is the arm's doing
+
+
+
+def _pushed_in_double_support(readjust: bool, monkeypatch):
+    """30 N·s forward (0.1 s) as step 2's double support begins, its right
+    foot about to swing; ``readjust`` False keeps the step adjustment to one
+    choice per plan, at the plan's start (as it was)."""
+    import math
+
+    import handwalk.systems.step_adjustment as step_adjustment
+    from handwalk.bench_balance import push_time
+
+    if not readjust:
+        monkeypatch.setattr(step_adjustment, "READJUST_MARGIN_S", math.inf)
+    base = load_scenario(diagrams_dir() / "fixed_hand.yaml")
+    t_push = push_time(0.0, base)
+    scenario = dataclasses.replace(
+        base, duration_s=t_push + 1.9,
+        push=PushConfig(time_s=t_push, duration_s=0.1, force_n=[30.0 / 0.1, 0.0, 0.0]),
+    )
+    validate(scenario)
+    return run_scenario(scenario, out_dir=None, record=False)
+
+
+@pytest.mark.parametrize("readjust", [True, False], ids=["chosen_again", "chosen_once"])
+def test_a_push_in_the_double_support_moves_the_foot_about_to_swing(readjust, monkeypatch):
+    """The forward target push (30 N·s) in the double support: chosen again
+    before the lift-off, step 2's own footprint moves forward (the walk
+    shift) and the robot keeps stepping; chosen once, at the plan's start,
+    the first foot to move is step 3's, a step later, and the robot falls
+    (by 1.6 s after the push)."""
+    result = _pushed_in_double_support(readjust, monkeypatch)
+    adjustment = result.built.systems["step_adjustment"]
+    shift_x, _, count = adjustment.GetOutputPort("adjustment").Eval(adjustment.GetMyContextFromRoot(result.context))
+    if readjust:
+        assert not result.metrics["fell"]
+        assert count >= 1 and shift_x > 0.03
+    else:
+        assert result.metrics["fell"]

@@ -11,6 +11,7 @@ from handwalk.walking.step_adjustment import (
     adjust_plan,
     adjusted_plan,
     bounded_shift,
+    readjusted_plan,
     step_shift,
 )
 
@@ -96,3 +97,43 @@ def test_bad_limits_are_rejected():
         StepAdjustmentLimits(gain=-1.0)
     with pytest.raises(ValueError):
         StepAdjustmentLimits(forward_m=float("inf"))
+
+
+def test_a_push_in_the_double_support_moves_the_foot_about_to_swing():
+    """Step 2's plan started with no error; during its double support a
+    capture-point error appears. readjusted_plan moves step 2's own
+    footprint by gain × error (from the shifts the plan started from), the
+    later steps with it, re-times the plan to start now, keeps every step's
+    timing and the standing feet, and so chains with the next plan as the
+    generator requires. It does nothing once the swing foot lifts within the
+    margin, for an error whose shift is within the deadband of the one
+    applied, or before the plan starts."""
+    plans = _in_place()
+    zero = {"l": (0.0, 0.0), "r": (0.0, 0.0)}
+    source = plans[2]
+    applied, shifts, walk = adjust_plan(source, zero, (0.0, 0.0), (0.0, 0.0), L)
+    assert applied == source and walk == (0.0, 0.0)
+    t_lift = source.steps[0].t_lift
+    rng = np.random.default_rng(5)
+    for error in rng.uniform(-0.06, 0.06, (20, 2)):
+        error = tuple(error.tolist())
+        t_now = source.t_start + 0.5 * (t_lift - source.t_start)
+        again = readjusted_plan(source, t_now, zero, (0.0, 0.0), walk, error, L, 0.02)
+        expected = adjust_plan(source, zero, (0.0, 0.0), error, L)
+        if max(abs(e) for e in expected[2]) <= L.deadband_m:
+            assert again is None
+            continue
+        plan, new_shifts, new_walk = again
+        assert plan.t_start == t_now
+        assert plan.steps == expected[0].steps and new_walk == expected[2] and new_shifts == expected[1]
+        assert (plan.left, plan.right) == (source.left, source.right)
+        assert [(f.t_lift, f.t_touchdown) for f in plan.steps] == [(f.t_lift, f.t_touchdown) for f in source.steps]
+        nxt, _, _ = adjust_plan(plans[3], new_shifts, new_walk, (0.0, 0.0), L)
+        landed = plan.steps[0]
+        standing = nxt.foot(landed.side)
+        assert (standing.x, standing.y) == pytest.approx((landed.x, landed.y))
+    big = (0.06, -0.05)
+    assert readjusted_plan(source, t_lift - 0.01, zero, (0.0, 0.0), walk, big, L, 0.02) is None
+    assert readjusted_plan(source, source.t_start - 0.01, zero, (0.0, 0.0), walk, big, L, 0.02) is None
+    shifted = adjust_plan(source, zero, (0.0, 0.0), big, L)[2]
+    assert readjusted_plan(source, source.t_start + 0.05, zero, (0.0, 0.0), shifted, big, L, 0.02) is None

@@ -3,8 +3,11 @@
 Each time the footstep source starts a new plan (at the start of a step),
 the plan is passed on with its next footprint moved by the capture-point
 error of that moment, within the gait limits, and the steps after it
-shifted with it (:mod:`handwalk.walking.step_adjustment`). The pattern
-generator regenerates on the adjusted plan as on any new plan.
+shifted with it (:mod:`handwalk.walking.step_adjustment`). Until the
+swing foot lifts, a capture-point error that asks for a different shift
+(a push in the double support) passes on the step's plan adjusted again,
+re-timed to start then. The pattern generator regenerates on the adjusted
+plan as on any new plan.
 """
 
 from __future__ import annotations
@@ -17,20 +20,27 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.util.immutable import CopiesAsItself
 from handwalk.walking.gait import StepPlan
-from handwalk.walking.step_adjustment import StepAdjustmentLimits, adjust_plan
+from handwalk.walking.step_adjustment import StepAdjustmentLimits, adjust_plan, readjusted_plan
+
+#: The latest a step's plan is adjusted again before its swing foot lifts
+#: (s): four of the pattern generator's 5 ms samples.
+READJUST_MARGIN_S = 0.02
 
 
 @dataclasses.dataclass(frozen=True)
 class AdjustmentMemory(CopiesAsItself):
     """The abstract state: the source plan last seen, the plan passed on,
     each foot's shift from the list (m, world) and the walk's shift (m),
-    and how many plans moved a foot."""
+    the two shifts as they were when the source plan arrived (what a
+    re-adjustment starts from), and how many plans moved a foot."""
 
     source: StepPlan
     plan: StepPlan
     foot_shift: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
     walk_shift: tuple[float, float] = (0.0, 0.0)
     adjustments: int = 0
+    start_foot_shift: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
+    start_walk_shift: tuple[float, float] = (0.0, 0.0)
 
 
 class StepAdjustment(LeafSystem):
@@ -65,16 +75,25 @@ class StepAdjustment(LeafSystem):
     def _update(self, context, state):
         source = self._source.Eval(context)
         memory = context.get_abstract_state(self._memory).get_value()
+        error = tuple(self._error.Eval(context).tolist())
         if source is memory.source or source == memory.source:
+            start = {"l": memory.start_foot_shift[0], "r": memory.start_foot_shift[1]}
+            again = readjusted_plan(source, context.get_time(), start, memory.start_walk_shift,
+                                    memory.walk_shift, error, self._limits, READJUST_MARGIN_S)
+            if again is not None:
+                plan, shifts, walk = again
+                state.get_mutable_abstract_state(self._memory).set_value(dataclasses.replace(
+                    memory, plan=plan, foot_shift=(shifts["l"], shifts["r"]), walk_shift=walk,
+                    adjustments=memory.adjustments + 1))
             return EventStatus.Succeeded()
         if not isinstance(source, StepPlan):
             raise ValueError(f"step_plan must carry a StepPlan, got {type(source).__name__}")
         shifts = {"l": memory.foot_shift[0], "r": memory.foot_shift[1]}
-        error = tuple(self._error.Eval(context).tolist())
-        plan, shifts, walk = adjust_plan(source, shifts, memory.walk_shift, error, self._limits)
+        plan, new_shifts, walk = adjust_plan(source, shifts, memory.walk_shift, error, self._limits)
         moved = walk != memory.walk_shift
         state.get_mutable_abstract_state(self._memory).set_value(AdjustmentMemory(
-            source, plan, (shifts["l"], shifts["r"]), walk, memory.adjustments + int(moved)
+            source, plan, (new_shifts["l"], new_shifts["r"]), walk, memory.adjustments + int(moved),
+            memory.foot_shift, memory.walk_shift,
         ))
         return EventStatus.Succeeded()
 

@@ -8,6 +8,11 @@ after it follow by the same shift, so that the walk carries on from where
 the robot caught itself (Englsberger 2015, Sec. VI; Khadiv et al. 2016
 adjust the step location the same way). The shift is bounded by the gait
 limits and never lets the swing foot cross the stance foot.
+
+The shift is chosen when a step's plan starts, and chosen again while the
+step's double support lasts (:func:`readjusted_plan`): a push in the double
+support moves the foot that is about to swing, before it lifts, instead of
+the next one, a step later.
 """
 
 from __future__ import annotations
@@ -152,3 +157,31 @@ def adjust_plan(
     shifts = dict(foot_shift)
     shifts[swing.side] = walk
     return adjusted_plan(plan, foot_shift, walk), shifts, walk
+
+
+def readjusted_plan(
+    source: StepPlan,
+    t_now: float,
+    start_shift: dict[str, tuple[float, float]],
+    start_walk: tuple[float, float],
+    applied_walk: tuple[float, float],
+    capture_error: tuple[float, float],
+    limits: StepAdjustmentLimits,
+    margin_s: float,
+) -> tuple[StepPlan, dict[str, tuple[float, float]], tuple[float, float]] | None:
+    """The plan of the step under way chosen again for the capture-point
+    error now, while both feet still stand: :func:`adjust_plan` of
+    ``source`` from the shifts it started from (``start_shift``,
+    ``start_walk``), re-timed to start at ``t_now`` (s), whose double
+    support then moves the ZMP from where it is onto the support foot by the
+    same lift-off. None when the swing foot lifts within ``margin_s`` (s)
+    of now, or when the new walk shift differs from ``applied_walk`` (m) by
+    no more than the deadband on either axis: a new plan regenerates the
+    pattern, which only a real change is worth."""
+    if not source.steps or t_now < source.t_start or t_now > source.steps[0].t_lift - margin_s:
+        return None
+    plan, shifts, walk = adjust_plan(
+        dataclasses.replace(source, t_start=t_now), start_shift, start_walk, capture_error, limits)
+    if max(abs(walk[0] - applied_walk[0]), abs(walk[1] - applied_walk[1])) <= limits.deadband_m:
+        return None
+    return plan, shifts, walk
