@@ -251,24 +251,32 @@ class DeadReckoningEstimator(LeafSystem):
         #    tilt is learnt. The robot starts standing on both feet, but
         #    before the plant's first step the forces read zero and in the
         #    first ticks a foot may read less than the touchdown load: until
-        #    both feet have read it, a tick with neither foot loaded learns
-        #    too (the start), and one with one foot loaded neither learns nor
-        #    holds. Waiting for both instead, a foot that the compensator
+        #    both feet have read it, the first tick (neither foot loaded yet,
+        #    the soles where they were placed) gives a provisional plane, a
+        #    tick with a foot unloaded neither learns nor holds, and the mean
+        #    starts afresh on the first tick on both. Waiting for both instead, a foot that the compensator
         #    lifts off a slope it does not know yet never loads.
         ground_count = discrete_state.get_mutable_value(self._ground_count)
         if ground_count[0] >= 0.0:
             both_stood = discrete_state.get_mutable_value(self._ground_both_stood)
-            starting = not any(contact) and both_stood[0] == 0.0
-            if all(contact):
+            # The start: the first tick, the feet where they were placed.
+            starting = not any(contact) and both_stood[0] == 0.0 and ground_count[0] == 0.0
+            sums = discrete_state.get_mutable_value(self._ground_sum)
+            if all(contact) and both_stood[0] == 0.0:
+                # The first tick on both feet: the start's planes served
+                # until now, the mean is of standing samples only.
                 both_stood[0] = 1.0
+                sums[:] = [0.0, 0.0, 0.0, 0.0]
+                ground_count[0] = 0.0
             if all(contact) or starting:
                 R_WS = sole_in_world(R_WT, p_WT, *soles[anchor])[0]
-                sums = discrete_state.get_mutable_value(self._ground_sum)
                 sums[:] = [a + b for a, b in zip(sums.tolist(), ground_plane_of_sole(R_WS, poses[anchor][9:12]))]
                 ground_count[0] += 1.0
                 ground = level_within(mean_plane(sums.tolist(), ground_count[0]), LEVEL_FLOOR_RAD)
                 discrete_state.get_mutable_value(self._ground)[:] = ground
-                for j in (0, 1):
+                # The provisional plane steers the compensator's feet; only
+                # the standing mean places the soles.
+                for j in () if starting else (0, 1):
                     R_j, p_j = lay_on_plane(ground, poses[j][:9], poses[j][9:12])
                     poses_value[12 * j : 12 * j + 12] = (*R_j, *p_j)
                 discrete_state.get_mutable_value(self._footprints)[:] = self._footprints_of(
