@@ -150,8 +150,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
         guided_systems = add_guidance(builder, scenario.guided, robot, sensors, people[0], hand_source)
     walking_systems = {}
     if scenario.walking.enabled:
-        generator, walking_systems = _add_walking(builder, scenario, posture, walk, hand_command)
-        builder.Connect(hand_filter.GetOutputPort("position_deficit"), generator.GetInputPort("hand_deficit"))
+        generator, walking_systems = _add_walking(builder, scenario, posture, walk, hand_filter)
         reference = generator.reference_output()
         # Start exactly on the generator's standing reference, which places
         # the torso so that the centre of mass is over the feet.
@@ -453,19 +452,23 @@ def _hand_source(scenario: Scenario, posture: InitialPosture, walk: StepPlan | N
     )
 
 
-def _add_walking(builder: DiagramBuilder, scenario: Scenario, posture: InitialPosture, walk: StepPlan, hand_command):
+def _add_walking(builder: DiagramBuilder, scenario: Scenario, posture: InitialPosture, walk: StepPlan,
+                 hand_filter: HandCommandFilter):
     """The step plan source (the torso transition planner, or the footstep
     list), the step adjustment if the stabilizer asks for it, and the
     pattern generator; returns the generator (whose reference output is the
     compensator's reference) and the systems. The generator reads the
     filtered hand command, the one the compensator holds the hands at, so
-    its ZMP plan moves the arms' mass with them."""
+    its ZMP plan moves the arms' mass with them, and what ``hand_filter``
+    still owes it, so that its prediction follows a spread jump."""
     w = scenario.walking
     generator = builder.AddSystem(
         WalkingPatternGenerator(walk.left, walk.right, posture.hand_poses, gait_params=walk.params,
-                                jump_omega=scenario.hand_command.jump_omega_rad_s)
+                                jump_omega=hand_filter.params.omega)
     )
+    hand_command = hand_filter.GetOutputPort("desired_hand_poses")
     builder.Connect(hand_command, generator.desired_hand_poses_input())
+    builder.Connect(hand_filter.GetOutputPort("position_deficit"), generator.GetInputPort("hand_deficit"))
     if scenario.planner is not None:
         planner = _add_planner(builder, scenario, posture, generator, walk.left, walk.right, walk.params)
         builder.Connect(hand_command, planner.hand_input())

@@ -254,8 +254,9 @@ class DeadReckoningEstimator(LeafSystem):
         #    both feet have read it, the first tick (neither foot loaded yet,
         #    the soles where they were placed) gives a provisional plane, a
         #    tick with a foot unloaded neither learns nor holds, and the mean
-        #    starts afresh on the first tick on both. Waiting for both instead, a foot that the compensator
-        #    lifts off a slope it does not know yet never loads.
+        #    starts afresh on the first tick on both. Waiting for both
+        #    instead, a foot that the compensator lifts off a slope it does
+        #    not know yet never loads.
         ground_count = discrete_state.get_mutable_value(self._ground_count)
         if ground_count[0] >= 0.0:
             both_stood = discrete_state.get_mutable_value(self._ground_both_stood)
@@ -276,11 +277,12 @@ class DeadReckoningEstimator(LeafSystem):
                 discrete_state.get_mutable_value(self._ground)[:] = ground
                 # The provisional plane steers the compensator's feet; only
                 # the standing mean places the soles.
-                for j in () if starting else (0, 1):
-                    R_j, p_j = lay_on_plane(ground, poses[j][:9], poses[j][9:12])
-                    poses_value[12 * j : 12 * j + 12] = (*R_j, *p_j)
-                discrete_state.get_mutable_value(self._footprints)[:] = self._footprints_of(
-                    poses_value.tolist())
+                if not starting:
+                    for j in (0, 1):
+                        R_j, p_j = lay_on_plane(ground, poses[j][:9], poses[j][9:12])
+                        poses_value[12 * j : 12 * j + 12] = (*R_j, *p_j)
+                    discrete_state.get_mutable_value(self._footprints)[:] = self._footprints_of(
+                        poses_value.tolist())
             elif any(contact) and both_stood[0] > 0.0:
                 ground_count[0] = -1.0  # a step began: held from now on
         # 5. The torso position's tracker.

@@ -20,7 +20,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.util.immutable import CopiesAsItself
 from handwalk.walking.gait import StepPlan
-from handwalk.walking.step_adjustment import StepAdjustmentLimits, adjust_plan, readjusted_plan
+from handwalk.walking.step_adjustment import StepAdjustmentLimits, adjust_plan, readjustable, readjusted_plan
 
 #: The latest a step's plan is adjusted again before its swing foot lifts
 #: (s): four of the pattern generator's 5 ms samples.
@@ -75,8 +75,12 @@ class StepAdjustment(LeafSystem):
     def _update(self, context, state):
         source = self._source.Eval(context)
         memory = context.get_abstract_state(self._memory).get_value()
-        error = tuple(self._error.Eval(context).tolist())
         if source is memory.source or source == memory.source:
+            # Outside the step's double support, every tick returns here,
+            # before reading the compensator.
+            if not readjustable(source, context.get_time(), READJUST_MARGIN_S):
+                return EventStatus.Succeeded()
+            error = tuple(self._error.Eval(context).tolist())
             start = {"l": memory.start_foot_shift[0], "r": memory.start_foot_shift[1]}
             again = readjusted_plan(source, context.get_time(), start, memory.start_walk_shift,
                                     memory.walk_shift, error, self._limits, READJUST_MARGIN_S)
@@ -89,6 +93,7 @@ class StepAdjustment(LeafSystem):
         if not isinstance(source, StepPlan):
             raise ValueError(f"step_plan must carry a StepPlan, got {type(source).__name__}")
         shifts = {"l": memory.foot_shift[0], "r": memory.foot_shift[1]}
+        error = tuple(self._error.Eval(context).tolist())
         plan, new_shifts, walk = adjust_plan(source, shifts, memory.walk_shift, error, self._limits)
         moved = walk != memory.walk_shift
         state.get_mutable_abstract_state(self._memory).set_value(AdjustmentMemory(

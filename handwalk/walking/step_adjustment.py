@@ -159,6 +159,13 @@ def adjust_plan(
     return adjusted_plan(plan, foot_shift, walk), shifts, walk
 
 
+def readjustable(source: StepPlan, t_now: float, margin_s: float) -> bool:
+    """Whether ``source``'s step may still be chosen again at ``t_now`` (s):
+    its plan has started and its swing foot lifts more than ``margin_s``
+    (s) from now."""
+    return bool(source.steps) and source.t_start <= t_now <= source.steps[0].t_lift - margin_s
+
+
 def readjusted_plan(
     source: StepPlan,
     t_now: float,
@@ -178,7 +185,7 @@ def readjusted_plan(
     of now, or when the new walk shift differs from ``applied_walk`` (m) by
     no more than the deadband on either axis: a new plan regenerates the
     pattern, which only a real change is worth."""
-    if not source.steps or t_now < source.t_start or t_now > source.steps[0].t_lift - margin_s:
+    if not readjustable(source, t_now, margin_s):
         return None
     plan, shifts, walk = adjust_plan(
         dataclasses.replace(source, t_start=t_now), start_shift, start_walk, capture_error, limits)
