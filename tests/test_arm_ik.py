@@ -23,7 +23,7 @@ from handwalk.kinematics.arm_ik import (
     solve_arm_ik,
     solve_arm_ik_batch,
 )
-from handwalk.kinematics.rotations import exp_so3, is_rotation, log_so3, log_so3_scalar, rot_z, yaw_of
+from handwalk.kinematics.rotations import exp_so3, is_rotation, log_so3, rot_z, yaw_of
 from handwalk.model import robot, spec
 from handwalk.model.plant import make_nominal_model
 
@@ -98,9 +98,9 @@ def test_log_is_the_inverse_of_exp_up_to_pi():
     np.testing.assert_allclose(np.abs(np.sum(w_pi * axis[:50], axis=1)), np.pi, atol=1e-12)
 
 
-def test_log_matches_drake_and_the_scalar_version():
-    """log_so3 agrees with Drake's angle-axis of the same matrix, and
-    log_so3_scalar agrees with log_so3."""
+def test_log_matches_drake():
+    """log_so3 agrees with Drake's angle-axis of the same matrix, over
+    seeded random rotations up to π (both branches of the kernel)."""
     rng = np.random.default_rng(2)
     w = rng.normal(size=(300, 3))
     w *= (rng.uniform(0, np.pi, 300) / np.linalg.norm(w, axis=1))[:, None]
@@ -108,7 +108,6 @@ def test_log_matches_drake_and_the_scalar_version():
     for Ri, wi in zip(R, log_so3(R)):
         aa = RotationMatrix(Ri).ToAngleAxis()
         np.testing.assert_allclose(wi, aa.axis() * aa.angle(), atol=1e-9)
-        np.testing.assert_allclose(log_so3_scalar(Ri.ravel().tolist()), wi, atol=1e-12)
 
 
 def test_is_rotation_accepts_rotations_and_rejects_reflections_and_skew():
@@ -711,7 +710,7 @@ def test_a_reused_pseudo_inverse_keeps_the_null_space_push_off_the_hand():
         assert np.linalg.norm(p - p0) < bound
 
 
-def test_after_a_reused_first_step_every_step_linearizes_afresh(monkeypatch):
+def test_after_a_reused_first_step_every_step_linearizes_afresh():
     """A 2 cm jump from a J# 9 mrad stale: the first step reuses it, every
     later step solves its own linearization (one solve per step after the
     first), and the tick converges to the target as the exact iteration
@@ -725,13 +724,10 @@ def test_after_a_reused_first_step_every_step_linearizes_afresh(monkeypatch):
     stale = _tick(side, q_lin, R0.ravel().tolist(), p0.tolist(), [0.0] * LINEARIZATION_SIZE, params).linearization
     q_start = q_lin + 0.009
     target = p0 + [0.02, -0.01, 0.01]
-    solves = []
-    real = arm_ik._damped_inverse_times
-    monkeypatch.setattr(arm_ik, "_damped_inverse_times", lambda *a: solves.append(1) or real(*a))
     s = arm_ik._solve_one(
         arm_ik._arm_model(side), side, R0.ravel().tolist(), target.tolist(), q_start.tolist(), params, stale
     )
-    assert s.iterations >= 2 and len(solves) == s.iterations - 1
+    assert s.iterations >= 2 and s.linear_solves == s.iterations - 1
     assert s.linearization is stale
     exact = solve_arm_ik(side, R0, target, q_start, params)
     assert s.status == IkStatus.CONVERGED and exact.ok
@@ -741,7 +737,7 @@ def test_after_a_reused_first_step_every_step_linearizes_afresh(monkeypatch):
     np.testing.assert_allclose(s.q, exact.q, atol=1e-3)
 
 
-def test_an_emergency_tick_only_probes_with_a_bounded_cost_and_jump(monkeypatch):
+def test_an_emergency_tick_only_probes_with_a_bounded_cost_and_jump():
     """While the arm is in an emergency each tick solves with
     recovery_iterations steps from the held posture: a target beyond reach
     costs that many linear solves (not max_iterations), and the emergency
@@ -753,15 +749,11 @@ def test_an_emergency_tick_only_probes_with_a_bounded_cost_and_jump(monkeypatch)
     params = ArmIkParams()
     q0 = _nominal_arm(side)
     R0, p0 = chain.arm_chain(side).forward(q0)
-    solves = []
-    real = arm_ik._damped_inverse_times
-    monkeypatch.setattr(arm_ik, "_damped_inverse_times", lambda *a: solves.append(1) or real(*a))
-
     def tick(p, status):
-        solves.clear()
         q = q0.tolist()
         request = ArmRequest(side, EmergencyMode.RELEASE, R0.ravel().tolist(), list(p), q, q, [0.0] * 7, status)
-        return arm_commands_tick([request], DT, params)[0], len(solves)
+        result = arm_commands_tick([request], DT, params)[0]
+        return result, result.linear_solves
 
     far = p0 + [1.0, 0.0, 0.0]
     (ok_tick, ok_solves), (held, held_solves) = tick(far, ArmStatus.OK), tick(far, ArmStatus.RELEASED)

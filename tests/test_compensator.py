@@ -177,10 +177,16 @@ def test_the_arms_pseudo_inverse_lives_in_the_context(monkeypatch):
     left, right = stored(rig.context)
     assert left[-1] > 0.0 and right[-1] > 0.0  # formed, with w > 0
     solves = []
-    real = arm_ik._damped_inverse_times
-    monkeypatch.setattr(arm_ik, "_damped_inverse_times", lambda *a: solves.append(1) or real(*a))
+    real = arm_ik._solve
+
+    def counted(*args):
+        result = real(*args)
+        solves.append(result[-1])  # the kernel's count of linear solves
+        return result
+
+    monkeypatch.setattr(arm_ik, "_solve", counted)
     rig.advance(0.03)
-    assert solves == []
+    assert len(solves) >= 2 and not any(solves)  # both arms on every tick, and no linear solve
     np.testing.assert_array_equal(np.concatenate(stored(rig.context)), np.concatenate([left, right]))
 
     twin = rig.context.Clone()

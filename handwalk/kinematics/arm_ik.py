@@ -81,18 +81,11 @@ push acts would cost a linear solve on each of those steps.
 ``jacobian_reuse_rad = 0`` gives Eq. 7 linearized at every step, to
 rounding.
 
-Cost. The control tick of both arms, :func:`arm_commands_tick`, runs every
-millisecond inside the simulation (``python examples/bench_control.py``
-measures it, ``handwalk bench --only timing`` the compensator tick around
-it), so it is written for a
-small number of Python and numpy calls: plain floats for everything on 3-
-and 7-vectors; one LAPACK call (dgels) for J#, whose LQ factor also gives
-the manipulability; the arm's forward kinematics compiled to straight-line
-code (:func:`chain.compile_axis_chain`); a one-entry memo of the forward
-kinematics at the last solution, which is where the next tick starts (each
-tick then pays one FK pass, not two); no result dataclasses on the tick
-path; and the reuse of J# above, which leaves one 7×6 product where there
-were the Jacobian and a LAPACK call.
+Implementation. The iteration is one compiled kernel (:func:`_solve`,
+:mod:`handwalk.util.jit`) that serves the 1 kHz control tick (one sample,
+tracking its J#) and the pattern generator's batches (:func:`_solve_many`,
+the same kernel on every sample). J# comes from a Cholesky factor of
+J Jᵀ + λ² I, whose diagonal also gives the manipulability w = √det(J Jᵀ).
 """
 
 from __future__ import annotations
@@ -105,12 +98,11 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from scipy.linalg.lapack import dgels as _dgels
-from scipy.linalg.lapack import dgesv as _dgesv
-
 from handwalk.kinematics import chain
-from handwalk.kinematics.rotations import log_so3, log_so3_scalar
+from handwalk.kinematics.chain import axis_chain_frames
+from handwalk.kinematics.rotations import log_so3_rowmajor
 from handwalk.model import spec
+from handwalk.util.jit import kernel
 
 __all__ = [
     "TASK_LENGTH",
@@ -281,98 +273,31 @@ class ArmIkBatchSolution:
 
 
 # ---------------------------------------------------------------------------
-# Kinematics of the arm on plain floats or on arrays of samples
+# The arm model and the compiled iteration
 # ---------------------------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
 class _ArmModel:
-    """The arm chain reduced to what the kernel needs: every joint axis is
-    ± a coordinate axis of its frame, and the tip frame is parallel to the
-    last joint frame."""
+    """The arm chain reduced to what the kernel needs (every joint axis is
+    ± a coordinate axis of its frame, the tip frame parallel to the last
+    joint frame) and the joint limits, as arrays and as lists."""
 
-    axis: tuple[int, ...]  # 0, 1, 2 for x, y, z
-    axis_sign: tuple[float, ...]
-    offsets: tuple[tuple[float, float, float], ...]
-    p_tip: tuple[float, float, float]
+    chain: chain.AxisChain
     lower: np.ndarray
     upper: np.ndarray
-    middle: np.ndarray
-    span: np.ndarray
-    velocity: np.ndarray
-    # The same limits as lists, for the plain-float path.
-    lower_list: list[float]
-    upper_list: list[float]
-    middle_list: list[float]
-    span_list: list[float]
     velocity_list: list[float]
-    # :func:`chain.compile_axis_chain` of this arm: forward(s, c).
-    forward: object
 
 
 @functools.cache
 def _arm_model(side: str) -> _ArmModel:
-    c = chain.arm_chain(side)
-    ac = chain.AxisChain.of(c)
-    joints = [spec.JOINT_BY_NAME[name] for name in c.joints]
-    lower = np.array([j.lower for j in joints])
-    upper = np.array([j.upper for j in joints])
+    joints = [spec.JOINT_BY_NAME[name] for name in chain.arm_chain(side).joints]
     return _ArmModel(
-        axis=ac.axis,
-        axis_sign=ac.axis_sign,
-        offsets=ac.offsets,
-        p_tip=ac.p_tip,
-        lower=lower,
-        upper=upper,
-        middle=0.5 * (lower + upper),
-        span=upper - lower,
-        velocity=np.array([j.velocity for j in joints]),
-        lower_list=lower.tolist(),
-        upper_list=upper.tolist(),
-        middle_list=(0.5 * (lower + upper)).tolist(),
-        span_list=(upper - lower).tolist(),
+        chain=chain.arm_axis_chain(side),
+        lower=np.array([j.lower for j in joints]),
+        upper=np.array([j.upper for j in joints]),
         velocity_list=[j.velocity for j in joints],
-        forward=chain.compile_axis_chain(ac.axis, ac.axis_sign, ac.offsets, ac.p_tip),
     )
-
-
-def _forward(m: _ArmModel, s, c):
-    """Forward kinematics of the arm: :func:`chain.axis_chain_forward` on
-    this arm's axes, compiled (R_TH row-major, p_TH, and every joint's axis
-    and origin in T, for :func:`_jacobian`)."""
-    return m.forward(s, c)
-
-
-def _jacobian(tip, frames):
-    """The task-weighted geometric Jacobian as six rows of seven entries:
-    rows 0–2 the joint axes, rows 3–5 axis × (p_TH − origin) / L."""
-    return tuple(zip(*(_jacobian_column(tip, frames, i) for i in range(len(frames[0])))))
-
-
-def _jacobian_column(tip, frames, i: int) -> tuple[float, ...]:
-    """Column i of :func:`_jacobian`: joint i's axis, then axis × (p_TH −
-    origin) / L."""
-    tx, ty, tz = tip
-    (wx, wy, wz), (qx, qy, qz) = frames[0][i], frames[1][i]
-    inv_l = 1.0 / TASK_LENGTH
-    return (
-        wx, wy, wz,
-        (wy * (tz - qz) - wz * (ty - qy)) * inv_l,
-        (wz * (tx - qx) - wx * (tz - qz)) * inv_l,
-        (wx * (ty - qy) - wy * (tx - qx)) * inv_l,
-    )
-
-
-def _damping(w: np.ndarray, p: ArmIkParams) -> np.ndarray:
-    """λ² of the manipulability-dependent law, plus the factorization floor."""
-    shortfall = np.clip(1.0 - w / p.damping_onset, 0.0, None)
-    return (p.max_damping * shortfall) ** 2 + _EPS_DAMPING
-
-
-def _damping_one(w: float, p: ArmIkParams) -> float:
-    """:func:`_damping` for one sample."""
-    shortfall = max(0.0, 1.0 - w / p.damping_onset)
-    return (p.max_damping * shortfall) ** 2 + _EPS_DAMPING
 
 
 def _check_side(side: str) -> _ArmModel:
@@ -381,70 +306,275 @@ def _check_side(side: str) -> _ArmModel:
     return _arm_model(side)
 
 
-# ---------------------------------------------------------------------------
-# One sample: the 1 kHz path
-# ---------------------------------------------------------------------------
-
-#: The last :func:`_forward_one` of each arm, as (side, q, result). A control
-#: tick starts from the previous tick's solution, whose forward kinematics
-#: that tick's convergence check has just computed, so this one-entry cache
-#: saves one of the two FK passes of a tick. It caches a pure function of
-#: (side, q), so it holds no simulation state; the entry is one tuple,
-#: replaced whole, so concurrent readers never see a torn entry.
-_LAST_FORWARD: dict[str, tuple] = {}
-
-_EYE6 = np.eye(6)
-#: The right-hand side of dgels for J#: the 6×6 identity and a zero row, as
-#: dgels wants max(6, 7) rows. dgels copies it (overwrite_b is off).
-_EYE6_PADDED = np.vstack([_EYE6, np.zeros((1, 6))])
-
 #: An arm's stored linearization, flat, as the compensator keeps it in its
 #: Context: [q (7, rad) | J# (7×6, row-major) | w]. All zeros is "none":
 #: w = 0 is below any damping onset, so it is never reused.
 LINEARIZATION_SIZE = 7 + 42 + 1
-_LIN_PINV, _LIN_W = slice(7, 7 + 42), 7 + 42
+_LIN_W = 7 + 42
 _NO_LINEARIZATION = (0.0,) * LINEARIZATION_SIZE
 
-
-def _forward_one(m: _ArmModel, side: str, q: list[float]):
-    """:func:`_forward` of one sample of joint angles ``q`` (seven floats)."""
-    key = tuple(q)
-    last = _LAST_FORWARD.get(side)
-    if last is not None and last[0] == key:
-        return last[1]
-    sin, cos = math.sin, math.cos
-    result = _forward(m, [g * sin(x) for g, x in zip(m.axis_sign, q)], [cos(x) for x in q])
-    _LAST_FORWARD[side] = (key, result)
-    return result
+# Slots of the kernel's parameter vector (:func:`_parameter_vector`).
+_MAX_ITERATIONS, _POSITION_TOL, _ROTATION_TOL, _DAMPING_ONSET, _MAX_DAMPING, _SINGULAR_W = range(6)
+_NULL_GAIN, _NULL_BAND, _CLAMP, _MAX_STEP, _REUSE_RAD = range(6, 11)
 
 
-def _error_one(Rd, pd, R, p):
-    """dx (task-weighted, six floats), |Δp| (m) and |ΔR| (rad) for one sample."""
-    (d00, d01, d02, d10, d11, d12, d20, d21, d22) = Rd
-    (r00, r01, r02, r10, r11, r12, r20, r21, r22) = R
-    # R_err = R_TH* R_THᵀ: rows of R* dotted with rows of R.
-    e = log_so3_scalar((
-        d00 * r00 + d01 * r01 + d02 * r02, d00 * r10 + d01 * r11 + d02 * r12, d00 * r20 + d01 * r21 + d02 * r22,
-        d10 * r00 + d11 * r01 + d12 * r02, d10 * r10 + d11 * r11 + d12 * r12, d10 * r20 + d11 * r21 + d12 * r22,
-        d20 * r00 + d21 * r01 + d22 * r02, d20 * r10 + d21 * r11 + d22 * r12, d20 * r20 + d21 * r21 + d22 * r22,
-    ))
+@functools.cache
+def _parameter_vector(p: ArmIkParams) -> np.ndarray:
+    """``p`` as the float vector the kernels read (slots above)."""
+    v = np.array([
+        p.max_iterations, p.position_tolerance, p.rotation_tolerance, p.damping_onset, p.max_damping,
+        p.singular_manipulability, p.null_space_gain, p.null_space_band, 1.0 if p.clamp_to_limits else 0.0,
+        p.max_step, p.jacobian_reuse_rad,
+    ], dtype=float)
+    v.setflags(write=False)
+    return v
+
+
+@kernel
+def _pose_error(Rd, pd, R, p, dx):
+    """The task-weighted error dx = [log(R* Rᵀ); (p* − p) / L] into ``dx``
+    (six), with |Δp| (m) and |ΔR| (rad); R* and R nine entries row-major."""
+    E = np.empty(9)
+    for a in range(3):
+        for b in range(3):
+            # R* Rᵀ: row a of R* dotted with row b of R.
+            E[3 * a + b] = Rd[3 * a] * R[3 * b] + Rd[3 * a + 1] * R[3 * b + 1] + Rd[3 * a + 2] * R[3 * b + 2]
+    log_so3_rowmajor(E, dx[:3])
     ex, ey, ez = pd[0] - p[0], pd[1] - p[1], pd[2] - p[2]
-    inv_l = 1.0 / TASK_LENGTH
-    dx = [e[0], e[1], e[2], ex * inv_l, ey * inv_l, ez * inv_l]
-    return dx, math.sqrt(ex * ex + ey * ey + ez * ez), math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
+    dx[3], dx[4], dx[5] = ex / TASK_LENGTH, ey / TASK_LENGTH, ez / TASK_LENGTH
+    return math.sqrt(ex * ex + ey * ey + ez * ez), math.sqrt(dx[0] ** 2 + dx[1] ** 2 + dx[2] ** 2)
 
 
-def _null_space_push(m: _ArmModel, q: list[float], params: ArmIkParams) -> tuple[int, float]:
+@kernel
+def _task_jacobian(p, axes, origins, J):
+    """The task-weighted geometric Jacobian into ``J (6, 7)``: rows 0–2 the
+    joint axes, rows 3–5 axis × (p_TH − origin) / L, all in T."""
+    for i in range(axes.shape[0]):
+        wx, wy, wz = axes[i, 0], axes[i, 1], axes[i, 2]
+        dx, dy, dz = p[0] - origins[i, 0], p[1] - origins[i, 1], p[2] - origins[i, 2]
+        J[0, i], J[1, i], J[2, i] = wx, wy, wz
+        J[3, i] = (wy * dz - wz * dy) / TASK_LENGTH
+        J[4, i] = (wz * dx - wx * dz) / TASK_LENGTH
+        J[5, i] = (wx * dy - wy * dx) / TASK_LENGTH
+
+
+@kernel
+def _cholesky(A, shift, L):
+    """L Lᵀ = A + shift · I into ``L`` (6×6, lower); False when that is not
+    positive definite."""
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j] + shift
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@kernel
+def _cholesky_solve(L, b, z):
+    """z = (L Lᵀ)⁻¹ b."""
+    n = L.shape[0]
+    for i in range(n):
+        t = b[i]
+        for k in range(i):
+            t -= L[i, k] * z[k]
+        z[i] = t / L[i, i]
+    for i in range(n - 1, -1, -1):
+        t = z[i]
+        for k in range(i + 1, n):
+            t -= L[k, i] * z[k]
+        z[i] = t / L[i, i]
+
+
+@kernel
+def _damped_factor(J, prm, L):
+    """Factor J Jᵀ + λ² I into ``L`` with λ² from the manipulability law,
+    and return w = √det(J Jᵀ) (0 where J Jᵀ is numerically singular).
+
+    J# = Jᵀ (J Jᵀ + λ² I)⁻¹ with λ² = λ_max² (1 − w / w₀)² below the onset
+    w₀ and 0 above it (plus a floor of 1e-12 there, so that an exactly
+    singular J still factors): above the onset J# b is the minimum-norm
+    solution of J y = b."""
+    A = np.empty((6, 6))
+    for r in range(6):
+        for c in range(r + 1):
+            t = 0.0
+            for j in range(J.shape[1]):
+                t += J[r, j] * J[c, j]
+            A[r, c] = A[c, r] = t
+    w = 0.0
+    if _cholesky(A, 0.0, L):
+        w = 1.0
+        for i in range(L.shape[0]):
+            w *= L[i, i]
+        if w >= prm[_DAMPING_ONSET]:
+            return w
+    shortfall = max(0.0, 1.0 - w / prm[_DAMPING_ONSET])
+    _cholesky(A, (prm[_MAX_DAMPING] * shortfall) ** 2 + _EPS_DAMPING, L)
+    return w
+
+
+@kernel
+def _null_space_push(q, lower, upper, band, gain):
     """The joint i with the smallest normalized margin and its k_i (rad)."""
-    lower, upper, middle, span = m.lower_list, m.upper_list, m.middle_list, m.span_list
-    # Conditional expressions rather than min(): a call costs more than the
-    # comparison on the 1 kHz path.
-    margins = [(a if (a := x - lo) < (b := hi - x) else b) / sp for x, lo, hi, sp in zip(q, lower, upper, span)]
-    i = margins.index(min(margins))
-    depth = params.null_space_band - margins[i]
+    best, i = math.inf, 0
+    for j in range(q.shape[0]):
+        margin = min(q[j] - lower[j], upper[j] - q[j]) / (upper[j] - lower[j])
+        if margin < best:
+            best, i = margin, j
+    depth = band - best
     if depth <= 0.0:
         return i, 0.0
-    return i, params.null_space_gain * depth * (span[i] if q[i] < middle[i] else -span[i])
+    span = upper[i] - lower[i]
+    return i, gain * depth * (span if q[i] < 0.5 * (lower[i] + upper[i]) else -span)
+
+
+@kernel
+def _reusable(lin, q, prm):
+    """Whether the stored linearization ``lin`` may stand for J# at q: it was
+    undamped with a margin, w ≥ 2 w₀ (J# varies fast near a singularity,
+    and below w₀ it depends on the damping too), and no joint has moved more
+    than ``jacobian_reuse_rad`` since it was computed."""
+    if not lin[_LIN_W] >= 2.0 * prm[_DAMPING_ONSET]:
+        return False
+    r = prm[_REUSE_RAD]
+    for j in range(q.shape[0]):
+        if not -r <= q[j] - lin[j] <= r:
+            return False
+    return True
+
+
+@kernel
+def _solve(axis, sign, offsets, p_tip, lower, upper, Rd, pd, q, prm, lin, tracked):
+    """The Eq. 7 iteration of :func:`solve_arm_ik` on one sample: Rd nine
+    entries (R_TH* row-major), pd three (p_TH*, m), all finite, from q
+    (seven, rad), which it overwrites with the solution.
+
+    With ``tracked``, ``lin`` (:data:`LINEARIZATION_SIZE`) is the stored
+    linearization: the first step reuses its J# (the chord step of the
+    module docstring) when :func:`_reusable`, and otherwise forms J# at q and
+    stores it there. Every other step, and every step untracked, factors its
+    own linearization.
+
+    Returns (status, converged, position error (m), rotation error (rad),
+    steps, manipulability, J# stored, linear solves)."""
+    n = q.shape[0]
+    R, p = np.empty(9), np.empty(3)
+    axes, origins = np.empty((n, 3)), np.empty((n, 3))
+    J, L = np.empty((6, n)), np.empty((6, 6))
+    dx, b, z, unit, dq = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(n)
+    axis_chain_frames(axis, sign, offsets, p_tip, q, R, p, axes, origins)
+    pos_err, rot_err = _pose_error(Rd, pd, R, p, dx)
+    converged, stored = False, False
+    iterations, solves = 0, 0
+    w = 0.0
+    max_iterations = int(prm[_MAX_ITERATIONS])
+    while iterations < max_iterations:
+        iterations += 1
+        i, k = _null_space_push(q, lower, upper, prm[_NULL_BAND], prm[_NULL_GAIN])
+        _task_jacobian(p, axes, origins, J)
+        # dθ = k + J#(dx − J k), which equals J# dx + (I − J# J) k; J k is
+        # k times J's column i.
+        for r in range(6):
+            b[r] = dx[r] - k * J[r, i]
+        if iterations > 1 or not tracked:
+            w = _damped_factor(J, prm, L)
+            solves += 1
+            _cholesky_solve(L, b, z)
+            for r in range(n):
+                t = 0.0
+                for m in range(6):
+                    t += J[m, r] * z[m]
+                dq[r] = t
+        elif _reusable(lin, q, prm):
+            w = lin[_LIN_W]
+            for r in range(n):
+                t = 0.0
+                for c in range(6):
+                    t += lin[n + 6 * r + c] * b[c]
+                dq[r] = t
+        else:
+            w = _damped_factor(J, prm, L)
+            solves += 1
+            for c in range(6):  # J# = Jᵀ (L Lᵀ)⁻¹, column by column
+                unit[:] = 0.0
+                unit[c] = 1.0
+                _cholesky_solve(L, unit, z)
+                for r in range(n):
+                    t = 0.0
+                    for m in range(6):
+                        t += J[m, r] * z[m]
+                    lin[n + 6 * r + c] = t
+            lin[:n] = q
+            lin[_LIN_W] = w
+            stored = True
+            for r in range(n):
+                t = 0.0
+                for c in range(6):
+                    t += lin[n + 6 * r + c] * b[c]
+                dq[r] = t
+        dq[i] += k
+        largest = 0.0
+        for r in range(n):
+            largest = max(largest, abs(dq[r]))
+        if not math.isfinite(largest):  # an absurdly distant (finite) target
+            break
+        scale = prm[_MAX_STEP] / largest if largest > prm[_MAX_STEP] else 1.0
+        for r in range(n):
+            x = q[r] + scale * dq[r]
+            if prm[_CLAMP] != 0.0:
+                x = min(max(x, lower[r]), upper[r])
+            q[r] = x
+        axis_chain_frames(axis, sign, offsets, p_tip, q, R, p, axes, origins)
+        pos_err, rot_err = _pose_error(Rd, pd, R, p, dx)
+        converged = pos_err < prm[_POSITION_TOL] and rot_err < prm[_ROTATION_TOL]
+        if converged:
+            break
+    if w < prm[_SINGULAR_W]:
+        status = 2  # IkStatus.SINGULAR
+    elif converged:
+        status = 0  # IkStatus.CONVERGED
+    else:
+        status = 1  # IkStatus.NOT_CONVERGED
+    return status, converged, pos_err, rot_err, iterations, w, stored, solves
+
+
+@kernel
+def _solve_many(axis, sign, offsets, p_tip, lower, upper, Rd, pd, q, prm,
+                status, converged, pos_err, rot_err, iterations, w):
+    """:func:`_solve` untracked on every row of Rd (n, 9), pd (n, 3) and q
+    (n, 7, overwritten), into the result arrays; a row with a non-finite
+    target keeps its q, with status NON_FINITE_TARGET and infinite errors."""
+    lin = np.zeros(LINEARIZATION_SIZE)
+    for s in range(q.shape[0]):
+        finite = True
+        for j in range(9):
+            finite = finite and math.isfinite(Rd[s, j])
+        for j in range(3):
+            finite = finite and math.isfinite(pd[s, j])
+        if not finite:
+            status[s], converged[s], iterations[s], w[s] = 3, False, 0, 0.0
+            pos_err[s] = rot_err[s] = math.inf
+            continue
+        st, ok, pe, re, it, ww, _, _ = _solve(axis, sign, offsets, p_tip, lower, upper, Rd[s], pd[s], q[s], prm,
+                                              lin, False)
+        status[s], converged[s], pos_err[s], rot_err[s], iterations[s], w[s] = st, ok, pe, re, it, ww
+
+
+def _kernel_model(m: _ArmModel):
+    c = m.chain
+    return c.axis, c.axis_sign, c.offsets, c.p_tip, m.lower, m.upper
 
 
 class _Solve(NamedTuple):
@@ -459,109 +589,26 @@ class _Solve(NamedTuple):
     singular: bool
     manipulability: float
     linearization: Sequence[float] | None  # the linearization to carry, LINEARIZATION_SIZE floats
+    linear_solves: int  # J Jᵀ + λ² I factored this many times
 
 
-def _damped_inverse_times(J, B, params: ArmIkParams) -> tuple[np.ndarray, float]:
-    """J# B with J# = Jᵀ (J Jᵀ + λ² I)⁻¹, and the manipulability
-    w = √det(J Jᵀ), with λ² from :func:`_damping_one`, for J six rows of
-    seven floats. B holds the right-hand sides as seven rows, the last zero
-    (dgels wants max(6, 7) rows): ``[*b, 0.0]`` for one vector b, giving J# b
-    (7,), or :data:`_EYE6_PADDED`, giving J# itself (7, 6).
-
-    Above the damping onset λ = 0 and J# B is the minimum-norm solution of
-    J Y = B, which LAPACK's dgels finds in one call from an LQ factorization
-    of J; the factor's diagonal also gives w = |∏ Lᵢᵢ|. One LAPACK call is
-    what makes this cheap: numpy's det and solve would be two more calls,
-    each with its own fixed overhead, and every numpy call costs more with
-    the caches cold, as they are between simulation steps. Only below the onset is the damped system solved, by
-    dgesv on J Jᵀ + λ² I.
-    """
-    L, y, info = _dgels(J, B)
-    w = abs(math.prod(L.diagonal().tolist()))
-    if w >= params.damping_onset and info == 0:
-        return y, w
-    Jn = np.array(J)
-    _, _, z, info = _dgesv(np.dot(Jn, Jn.T) + _damping_one(w, params) * _EYE6, B[:6])
-    return np.dot(Jn.T, z), w
+_IK_STATUS = tuple(IkStatus)
 
 
-def _times(pinv: Sequence[float], b: Sequence[float]) -> list[float]:
-    """J# b for J# 42 floats (7×6, row-major) and b six floats."""
-    b0, b1, b2, b3, b4, b5 = b
-    rows = zip(*[iter(pinv)] * 6)  # the seven rows of six
-    return [a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3 + a4 * b4 + a5 * b5 for a0, a1, a2, a3, a4, a5 in rows]
-
-
-def _reusable(lin, q: list[float], params: ArmIkParams) -> bool:
-    """Whether the stored linearization ``lin`` may stand for J# at q: it was
-    undamped with a margin, w ≥ 2 w₀ (J# varies fast near a singularity,
-    and below w₀ it depends on the damping too), and no joint has moved more
-    than ``jacobian_reuse_rad`` since it was computed."""
-    r = params.jacobian_reuse_rad
-    return lin[_LIN_W] >= 2.0 * params.damping_onset and all(-r <= a - b <= r for a, b in zip(q, lin))
-
-
-def _solve_one(m: _ArmModel, side: str, Rd, pd, q: list[float], params: ArmIkParams, lin=None) -> _Solve:
-    """The iteration of :func:`solve_arm_ik` on plain floats: Rd nine floats
-    (R_TH* row-major), pd three (p_TH*, m), q seven (rad), all finite.
-
-    ``lin``, a stored linearization (:data:`LINEARIZATION_SIZE` finite
-    floats), is tracked: the first step reuses its J# (the chord step of
-    the module docstring) when :func:`_reusable`, and otherwise forms J# at
-    q explicitly, which the result carries as the new linearization. Every
-    other step, and every step of an untracked solve (lin None), solves its
-    own linearization. The result carries lin itself when the first step
-    formed no new one, None when untracked."""
-    lower, upper = m.lower_list, m.upper_list
-    max_step, clamp = params.max_step, params.clamp_to_limits
-    R, p, frames = _forward_one(m, side, q)
-    dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
+def _solve_one(m: _ArmModel, side: str, Rd, pd, q, params: ArmIkParams, lin=None) -> _Solve:
+    """:func:`_solve` of one sample given as plain floats (Rd nine, pd three,
+    q seven, all finite); ``lin`` a stored linearization (finite floats) or
+    None for an untracked solve. The result carries lin itself when the
+    first step formed no new J#, None when untracked."""
+    qa = np.array(q, dtype=float)
     tracked = lin is not None
-    converged = False
-    iterations = 0
-    w = 0.0
-    while iterations < params.max_iterations:
-        iterations += 1
-        i, k = _null_space_push(m, q, params)
-        # dθ = k + J#(dx − J k), which equals J# dx + (I − J# J) k; J k is
-        # k times J's column i, at q.
-        b = [e - k * c for e, c in zip(dx, _jacobian_column(p, frames, i))] if k else dx
-        if iterations > 1 or not tracked:
-            y, w = _damped_inverse_times(_jacobian(p, frames), [*b, 0.0], params)
-            dq = y.tolist()
-        elif _reusable(lin, q, params):
-            dq, w = _times(lin[_LIN_PINV], b), lin[_LIN_W]
-        else:
-            pinv, w = _damped_inverse_times(_jacobian(p, frames), _EYE6_PADDED, params)
-            pinv = pinv.ravel().tolist()
-            lin = [*q, *pinv, w]
-            dq = _times(pinv, b)
-        dq[i] += k
-        if not all(map(math.isfinite, dq)):  # an absurdly distant (finite) target
-            break
-        largest = max(map(abs, dq))
-        scale = max_step / largest if largest > max_step else 1.0
-        if clamp:
-            q = [
-                lo if (y := x + scale * d) < lo else (hi if y > hi else y)
-                for x, d, lo, hi in zip(q, dq, lower, upper)
-            ]
-        else:
-            q = [x + scale * d for x, d in zip(q, dq)]
-        R, p, frames = _forward_one(m, side, q)
-        dx, pos_err, rot_err = _error_one(Rd, pd, R, p)
-        converged = pos_err < params.position_tolerance and rot_err < params.rotation_tolerance
-        if converged:
-            break
-
-    singular = w < params.singular_manipulability
-    if singular:
-        status = IkStatus.SINGULAR
-    elif converged:
-        status = IkStatus.CONVERGED
-    else:
-        status = IkStatus.NOT_CONVERGED
-    return _Solve(q, status, converged, pos_err, rot_err, iterations, singular, w, lin)
+    lin_a = np.array(lin, dtype=float) if tracked else np.zeros(LINEARIZATION_SIZE)
+    status, converged, pos_err, rot_err, iterations, w, stored, solves = _solve(
+        *_kernel_model(m), np.array(Rd, dtype=float), np.array(pd, dtype=float), qa, _parameter_vector(params),
+        lin_a, tracked,
+    )
+    return _Solve(qa.tolist(), _IK_STATUS[status], converged, pos_err, rot_err, iterations,
+                  status == IkStatus.SINGULAR, w, lin_a.tolist() if stored else lin, solves)
 
 
 def _target_floats(R_TH, p_TH) -> tuple[list[float], list[float]] | None:
@@ -607,32 +654,12 @@ def solve_arm_ik(
             f"expected R_TH (3, 3), p_TH (3,), q_start (7,), got {R_TH.shape}, {p_TH.shape}, "
             f"{q_start.shape} (use solve_arm_ik_batch for batches)"
         )
-    q = q_start.tolist()
-    if not all(map(math.isfinite, q)):
-        raise ValueError("q_start must be finite")
-    target = _target_floats(R_TH.ravel().tolist(), p_TH.tolist())
-    if target is None:
-        return ArmIkSolution(
-            q_start.copy(), IkStatus.NON_FINITE_TARGET, False, math.inf, math.inf, 0, False,
-            bool(_at_limit(m, q_start)), 0.0, side,
-        )
-    s = _solve_one(m, side, target[0], target[1], q, params)
-    at_limit = any(
-        x <= lo + _AT_LIMIT_TOL or x >= hi - _AT_LIMIT_TOL for x, lo, hi in zip(s.q, m.lower_list, m.upper_list)
-    )
-    return ArmIkSolution(
-        np.array(s.q), s.status, s.converged, s.position_error, s.rotation_error, s.iterations, s.singular,
-        at_limit, s.manipulability, side,
-    )
+    batch = solve_arm_ik_batch(side, R_TH, p_TH, q_start, params)
+    return batch.sample(())
 
 
 def _at_limit(m: _ArmModel, q: np.ndarray):
     return np.any((q <= m.lower + _AT_LIMIT_TOL) | (q >= m.upper - _AT_LIMIT_TOL), axis=-1)
-
-
-# ---------------------------------------------------------------------------
-# A batch of samples: the pattern generator's path
-# ---------------------------------------------------------------------------
 
 
 def solve_arm_ik_batch(
@@ -642,12 +669,11 @@ def solve_arm_ik_batch(
     q_start: np.ndarray,
     params: ArmIkParams = ArmIkParams(),
 ) -> ArmIkBatchSolution:
-    """:func:`solve_arm_ik` for every sample of a batch, with the same
-    semantics sample by sample.
+    """:func:`solve_arm_ik` for every sample of a batch, the same compiled
+    iteration sample by sample.
 
     R_TH: ``(..., 3, 3)``, p_TH: ``(..., 3)`` (m), q_start: ``(..., 7)`` (rad);
-    the three batch shapes broadcast against each other. Samples leave the
-    iteration as soon as they converge.
+    the three batch shapes broadcast against each other.
     """
     m = _check_side(side)
     R_TH = np.asarray(R_TH, dtype=float)
@@ -666,59 +692,16 @@ def solve_arm_ik_batch(
         ) from None
     if not np.isfinite(q_start).all():
         raise ValueError("q_start must be finite")
-    Rd = np.broadcast_to(R_TH, batch + (3, 3)).reshape(-1, 3, 3)
-    pd = np.broadcast_to(p_TH, batch + (3,)).reshape(-1, 3)
+    Rd = np.ascontiguousarray(np.broadcast_to(R_TH, batch + (3, 3)).reshape(-1, 9))
+    pd = np.ascontiguousarray(np.broadcast_to(p_TH, batch + (3,)).reshape(-1, 3))
     q = np.broadcast_to(q_start, batch + (7,)).reshape(-1, 7).copy()
     n = q.shape[0]
-
-    finite = np.isfinite(Rd).all(axis=(1, 2)) & np.isfinite(pd).all(axis=1)
-    pos_err = np.full(n, math.inf)
-    rot_err = np.full(n, math.inf)
-    iterations = np.zeros(n, dtype=int)
-    converged = np.zeros(n, dtype=bool)
-    w_last = np.zeros(n)
-
-    active = np.flatnonzero(finite)
-    sign = np.array(m.axis_sign)
-    Ja, dxa = _eval_many(m, sign, Rd[active], pd[active], q[active], pos_err, rot_err, active)
-    for _ in range(params.max_iterations):
-        if active.size == 0:
-            break
-        iterations[active] += 1
-        qa = q[active]
-        A = Ja @ np.swapaxes(Ja, 1, 2)
-        w = np.sqrt(np.clip(np.linalg.det(A), 0.0, None))
-        w_last[active] = w
-        A += _damping(w, params)[:, None, None] * np.eye(6)
-        margins = np.minimum(qa - m.lower, m.upper - qa) / m.span
-        i = np.argmin(margins, axis=1)
-        rows = np.arange(active.size)
-        depth = np.clip(params.null_space_band - margins[rows, i], 0.0, None)
-        towards_middle = np.where(qa[rows, i] < m.middle[i], m.span[i], -m.span[i])
-        k = params.null_space_gain * depth * towards_middle
-        b = dxa - k[:, None] * Ja[rows, :, i]
-        dq = np.einsum("nji,nj->ni", Ja, np.linalg.solve(A, b[..., None])[..., 0])
-        dq[rows, i] += k
-        largest = np.abs(dq).max(axis=1)
-        stalled = ~np.isfinite(largest)  # absurdly distant (finite) targets
-        dq[stalled] = 0.0
-        largest[stalled] = 0.0
-        dq *= (params.max_step / np.maximum(largest, params.max_step))[:, None]
-        qa = qa + dq
-        if params.clamp_to_limits:
-            qa = np.clip(qa, m.lower, m.upper)
-        q[active] = qa
-        Ja, dxa = _eval_many(m, sign, Rd[active], pd[active], qa, pos_err, rot_err, active)
-        done = (pos_err[active] < params.position_tolerance) & (rot_err[active] < params.rotation_tolerance)
-        converged[active[done]] = True
-        keep = ~(done | stalled)
-        active, Ja, dxa = active[keep], Ja[keep], dxa[keep]
-
-    singular = finite & (w_last < params.singular_manipulability)
-    status = np.full(n, int(IkStatus.NOT_CONVERGED))
-    status[converged] = IkStatus.CONVERGED
-    status[singular] = IkStatus.SINGULAR
-    status[~finite] = IkStatus.NON_FINITE_TARGET
+    status = np.empty(n, dtype=np.int64)
+    converged = np.empty(n, dtype=bool)
+    pos_err, rot_err, w = np.empty(n), np.empty(n), np.empty(n)
+    iterations = np.empty(n, dtype=np.int64)
+    _solve_many(*_kernel_model(m), Rd, pd, q, _parameter_vector(params), status, converged, pos_err, rot_err,
+                iterations, w)
     return ArmIkBatchSolution(
         q=q.reshape(batch + (7,)),
         status=status.reshape(batch),
@@ -726,41 +709,20 @@ def solve_arm_ik_batch(
         position_error=pos_err.reshape(batch),
         rotation_error=rot_err.reshape(batch),
         iterations=iterations.reshape(batch),
-        singular=singular.reshape(batch),
+        singular=(status == IkStatus.SINGULAR).reshape(batch),
         at_limit=_at_limit(m, q).reshape(batch),
-        manipulability=w_last.reshape(batch),
+        manipulability=w.reshape(batch),
         side=side,
     )
 
 
-def _eval_many(m, sign, Rd, pd, q, pos_err, rot_err, index):
-    """Jacobian ``(n, 6, 7)`` and task-weighted error ``(n, 6)`` of the samples
-    ``index``; writes their errors into ``pos_err`` and ``rot_err``."""
-    s = (np.sin(q) * sign).T
-    c = np.cos(q).T
-    R9, p3, frames = _forward(m, s, c)
-    J_rows = _jacobian(p3, frames)
-    # Entries that no joint touches are still plain floats: assign to broadcast.
-    n = q.shape[0]
-    R = np.empty((9, n))
-    p = np.empty((3, n))
-    J = np.empty((6, 7, n))
-    for j, entry in enumerate(R9):
-        R[j] = entry
-    for j, entry in enumerate(p3):
-        p[j] = entry
-    for r, row in enumerate(J_rows):
-        for j, entry in enumerate(row):
-            J[r, j] = entry
-    R = R.T.reshape(n, 3, 3)
-    p = p.T
-    J = np.ascontiguousarray(J.transpose(2, 0, 1))
-    e_rot = log_so3(Rd @ np.swapaxes(R, 1, 2))
-    e_pos = pd - p
-    pos_err[index] = np.linalg.norm(e_pos, axis=1)
-    rot_err[index] = np.linalg.norm(e_rot, axis=1)
-    return J, np.concatenate([e_rot, e_pos / TASK_LENGTH], axis=1)
-
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    m = _arm_model("l")
+    R, p = m.chain.forward_one(0.5 * (m.lower + m.upper))
+    solve_arm_ik_batch("l", R, p, 0.5 * (m.lower + m.upper))
+    _solve_one(m, "l", R.ravel().tolist(), p.tolist(), (0.5 * (m.lower + m.upper)).tolist(), ArmIkParams(),
+               _NO_LINEARIZATION)
 
 # ---------------------------------------------------------------------------
 # Emergency modes (Sec. 5)
@@ -929,6 +891,8 @@ class ArmTick(NamedTuple):
         :attr:`ArmRequest.linearization`: a new list when the first step
         formed J# afresh, else the request's own object (its J# reused, or a
         non-finite target); None when the request had none.
+    linear_solves: how many times the solve factored J Jᵀ + λ² I (0 when
+        the stored J# alone sufficed).
     """
 
     q: list[float]
@@ -937,6 +901,7 @@ class ArmTick(NamedTuple):
     engaged: bool
     ik_status: IkStatus
     linearization: Sequence[float] | None = None
+    linear_solves: int = 0
 
 
 @functools.cache
@@ -981,15 +946,16 @@ def arm_commands_tick(
             if not math.isfinite(sum(lin)):  # a finite sum has no NaN or infinity in it
                 lin = _NO_LINEARIZATION
         target = _target_floats(r.R_TH, r.p_TH)
+        solves = 0
         if target is None:
             ik_status, q_solution = IkStatus.NON_FINITE_TARGET, q_prev
         else:
             p = params if r.previous_status == ArmStatus.OK else _recovery_params(params)
             s = _solve_one(m, r.side, target[0], target[1], q_prev, p, lin)
-            ik_status, q_solution, lin = s.status, s.q, s.linearization
+            ik_status, q_solution, lin, solves = s.status, s.q, s.linearization, s.linear_solves
         q, v, status, engaged = _command(
             r.mode, m, ik_status == IkStatus.CONVERGED, q_solution, q_prev, r.q_measured, r.v_measured,
             dt, r.previous_status,
         )
-        out.append(ArmTick(q, v, status, engaged, ik_status, lin))
+        out.append(ArmTick(q, v, status, engaged, ik_status, lin, solves))
     return out

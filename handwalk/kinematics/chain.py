@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from handwalk.model import spec
+from handwalk.util.jit import kernel
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
@@ -151,118 +152,63 @@ class Chain:
         return R_last @ self.R_tip, p_tip, J
 
 
-def axis_chain_forward(axis, axis_sign, offsets, p_tip, s, c):
+@kernel
+def axis_chain_frames(axis, axis_sign, offsets, p_tip, q, R, p, axes, origins):
     """Forward kinematics of a chain whose joints all turn about ± a
     coordinate axis of their frame (``axis[i]`` in 0, 1, 2 for x, y, z, with
-    ``axis_sign[i]``), with joint origins ``offsets`` and a tip at ``p_tip``
-    parallel to the last joint frame.
+    ``axis_sign[i]``), with joint origins ``offsets (n, 3)`` and a tip at
+    ``p_tip`` parallel to the last joint frame, at joint angles ``q (n,)``
+    (rad): the one implementation, compiled.
 
-    ``s`` and ``c`` hold sin θ_i and cos θ_i (s already times the axis sign),
-    each entry a float or an array of samples. Returns the tip rotation in
-    the base frame as nine entries (row-major), the tip position as three,
-    and every joint's axis and origin in the base frame (for Jacobians).
-    Turning about a coordinate axis only mixes two columns of R, which is
-    what makes this cheap on plain floats.
+    Writes the tip rotation in the base frame into ``R`` (nine entries,
+    row-major), the tip position into ``p`` (three), and each joint's axis
+    and origin in the base frame into ``axes (n, 3)`` and ``origins (n, 3)``
+    (for Jacobians). Turning about a coordinate axis only mixes two columns
+    of R.
     """
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
     px = py = pz = 0.0
-    axes, origins = [], []
-    for i in range(len(axis)):
-        ox, oy, oz = offsets[i]
-        if ox or oy or oz:  # skipped for intersecting axes, about half the joints
-            px = px + r00 * ox + r01 * oy + r02 * oz
-            py = py + r10 * ox + r11 * oy + r12 * oz
-            pz = pz + r20 * ox + r21 * oy + r22 * oz
-        si, ci, a, g = s[i], c[i], axis[i], axis_sign[i]
+    for i in range(axis.shape[0]):
+        ox, oy, oz = offsets[i, 0], offsets[i, 1], offsets[i, 2]
+        px = px + r00 * ox + r01 * oy + r02 * oz
+        py = py + r10 * ox + r11 * oy + r12 * oz
+        pz = pz + r20 * ox + r21 * oy + r22 * oz
+        g = axis_sign[i]
+        si, ci = g * math.sin(q[i]), math.cos(q[i])
+        a = axis[i]
         if a == 0:
             r01, r02 = ci * r01 + si * r02, ci * r02 - si * r01
             r11, r12 = ci * r11 + si * r12, ci * r12 - si * r11
             r21, r22 = ci * r21 + si * r22, ci * r22 - si * r21
-            axes.append((r00, r10, r20) if g > 0.0 else (-r00, -r10, -r20))
+            axes[i, 0], axes[i, 1], axes[i, 2] = g * r00, g * r10, g * r20
         elif a == 1:
             r00, r02 = ci * r00 - si * r02, si * r00 + ci * r02
             r10, r12 = ci * r10 - si * r12, si * r10 + ci * r12
             r20, r22 = ci * r20 - si * r22, si * r20 + ci * r22
-            axes.append((r01, r11, r21) if g > 0.0 else (-r01, -r11, -r21))
+            axes[i, 0], axes[i, 1], axes[i, 2] = g * r01, g * r11, g * r21
         else:
             r00, r01 = ci * r00 + si * r01, ci * r01 - si * r00
             r10, r11 = ci * r10 + si * r11, ci * r11 - si * r10
             r20, r21 = ci * r20 + si * r21, ci * r21 - si * r20
-            axes.append((r02, r12, r22) if g > 0.0 else (-r02, -r12, -r22))
-        origins.append((px, py, pz))
-    ox, oy, oz = p_tip
-    tip = (
-        px + r00 * ox + r01 * oy + r02 * oz,
-        py + r10 * ox + r11 * oy + r12 * oz,
-        pz + r20 * ox + r21 * oy + r22 * oz,
-    )
-    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), tip, (axes, origins)
-
-
-# What turning about x, y or z does to R in R ← R · R_axis(θ) (it mixes two
-# columns), and which column is then the joint axis, as source text for
-# :func:`compile_axis_chain`; the same updates as :func:`axis_chain_forward`.
-_TURN = {
-    0: "r01, r02, r11, r12, r21, r22 = (c * r01 + s * r02, c * r02 - s * r01, "
-       "c * r11 + s * r12, c * r12 - s * r11, c * r21 + s * r22, c * r22 - s * r21)",
-    1: "r00, r02, r10, r12, r20, r22 = (c * r00 - s * r02, s * r00 + c * r02, "
-       "c * r10 - s * r12, s * r10 + c * r12, c * r20 - s * r22, s * r20 + c * r22)",
-    2: "r00, r01, r10, r11, r20, r21 = (c * r00 + s * r01, c * r01 - s * r00, "
-       "c * r10 + s * r11, c * r11 - s * r10, c * r20 + s * r21, c * r21 - s * r20)",
-}
-_COLUMN = {0: ("r00", "r10", "r20"), 1: ("r01", "r11", "r21"), 2: ("r02", "r12", "r22")}
-
-
-def _move(o) -> str:
-    """Source of p ← p + R · o for a constant offset o."""
-    ox, oy, oz = (repr(float(x)) for x in o)
-    return (f"px, py, pz = (px + r00 * {ox} + r01 * {oy} + r02 * {oz}, "
-            f"py + r10 * {ox} + r11 * {oy} + r12 * {oz}, pz + r20 * {ox} + r21 * {oy} + r22 * {oz})")
-
-
-def compile_axis_chain(axis, axis_sign, offsets, p_tip):
-    """:func:`axis_chain_forward` specialised to one chain, as straight-line
-    Python: the loop, the branch on each joint's axis and the zero offsets
-    are resolved once, here, instead of on every call.
-
-    Returns ``forward(s, c)`` with the arguments and results of
-    ``axis_chain_forward(axis, axis_sign, offsets, p_tip, s, c)``, bit for
-    bit (the tests check it), for plain floats or arrays of samples.
-    """
-    n = len(axis)
-    lines = [
-        "def forward(s, c):",
-        f"    {', '.join(f's{i}' for i in range(n))}, = s",
-        f"    {', '.join(f'c{i}' for i in range(n))}, = c",
-        "    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0",
-        "    px = py = pz = 0.0",
-    ]
-    for i in range(n):
-        if any(offsets[i]):
-            lines.append("    " + _move(offsets[i]))
-        lines.append(f"    s, c = s{i}, c{i}")
-        lines.append("    " + _TURN[axis[i]])
-        sign = "" if axis_sign[i] > 0.0 else "-"
-        lines.append(f"    a{i} = ({', '.join(sign + r for r in _COLUMN[axis[i]])})")
-        lines.append(f"    o{i} = (px, py, pz)")
-    lines.append("    " + _move(p_tip))
-    lines.append(
-        "    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), "
-        f"([{', '.join(f'a{i}' for i in range(n))}], [{', '.join(f'o{i}' for i in range(n))}])"
-    )
-    namespace: dict = {}
-    exec(compile("\n".join(lines), f"<axis chain of {n} joints>", "exec"), namespace)
-    return namespace["forward"]
+            axes[i, 0], axes[i, 1], axes[i, 2] = g * r02, g * r12, g * r22
+        origins[i, 0], origins[i, 1], origins[i, 2] = px, py, pz
+    ox, oy, oz = p_tip[0], p_tip[1], p_tip[2]
+    p[0] = px + r00 * ox + r01 * oy + r02 * oz
+    p[1] = py + r10 * ox + r11 * oy + r12 * oz
+    p[2] = pz + r20 * ox + r21 * oy + r22 * oz
+    R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8] = r00, r01, r02, r10, r11, r12, r20, r21, r22
 
 
 @dataclasses.dataclass(frozen=True)
 class AxisChain:
-    """A :class:`Chain` reduced for :func:`axis_chain_forward` (plain floats)."""
+    """A :class:`Chain` reduced for :func:`axis_chain_frames`: each joint's
+    coordinate axis (0, 1, 2) and its sign, the joint origins and the tip,
+    as arrays."""
 
-    axis: tuple[int, ...]
-    axis_sign: tuple[float, ...]
-    offsets: tuple[tuple[float, float, float], ...]
-    p_tip: tuple[float, float, float]
+    axis: np.ndarray  # (n,) int
+    axis_sign: np.ndarray  # (n,)
+    offsets: np.ndarray  # (n, 3), m
+    p_tip: np.ndarray  # (3,), m
 
     @classmethod
     def of(cls, c: Chain) -> "AxisChain":
@@ -275,22 +221,38 @@ class AxisChain:
             sign.append(float(np.sign(a[i])))
         if not np.allclose(c.R_tip, np.eye(3)):
             raise ValueError(f"{c.tip!r} is not parallel to its link frame")
-        return cls(tuple(axis), tuple(sign), tuple(tuple(map(float, o)) for o in c.offsets),
-                   tuple(map(float, c.p_tip)))
+        return cls(np.array(axis, dtype=np.int64), np.array(sign), np.array(c.offsets, dtype=float).reshape(-1, 3),
+                   np.array(c.p_tip, dtype=float))
+
+    @property
+    def size(self) -> int:
+        return int(self.axis.shape[0])
+
+    def frames(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`axis_chain_frames` at ``q``: R (nine, row-major), p (3,),
+        the joint axes and the joint origins (n, 3), all in the base frame."""
+        n = self.size
+        R, p, axes, origins = np.empty(9), np.empty(3), np.empty((n, 3)), np.empty((n, 3))
+        axis_chain_frames(self.axis, self.axis_sign, self.offsets, self.p_tip, np.asarray(q, dtype=float),
+                          R, p, axes, origins)
+        return R, p, axes, origins
 
     def forward_one(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Tip pose ``R (3, 3)``, ``p (3,)`` in the base frame for one sample
-        of joint angles, on plain floats (a few µs)."""
-        R9, p = self.forward_floats(q)
-        return np.array(R9).reshape(3, 3), np.array(p)
+        of joint angles."""
+        R, p, _, _ = self.frames(q)
+        return R.reshape(3, 3), p
 
     def forward_floats(self, q) -> tuple[tuple[float, ...], tuple[float, float, float]]:
         """:meth:`forward_one` as plain floats: R (nine, row-major) and p
         (three), for callers that go on computing on floats."""
-        s = [g * math.sin(x) for g, x in zip(self.axis_sign, q)]
-        c = [math.cos(x) for x in q]
-        R9, p, _ = axis_chain_forward(self.axis, self.axis_sign, self.offsets, self.p_tip, s, c)
-        return R9, p
+        R, p, _, _ = self.frames(q)
+        return tuple(R.tolist()), tuple(p.tolist())
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    arm_axis_chain("l").frames(np.zeros(7))
 
 
 @functools.cache
@@ -307,8 +269,14 @@ def leg_chain(side: str) -> Chain:
 
 @functools.cache
 def leg_axis_chain(side: str) -> AxisChain:
-    """:func:`leg_chain` on plain floats, for the 1 kHz estimator."""
+    """:func:`leg_chain` for :func:`axis_chain_frames`."""
     return AxisChain.of(leg_chain(side))
+
+
+@functools.cache
+def arm_axis_chain(side: str) -> AxisChain:
+    """:func:`arm_chain` for :func:`axis_chain_frames`."""
+    return AxisChain.of(arm_chain(side))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -211,12 +211,13 @@ class LegFloats:
     def of(cls, chain: AxisChain) -> "LegFloats":
         """Raises ValueError when ``chain`` is not laid out as above."""
         o = chain.offsets
-        if tuple(chain.axis) != cls.AXES or any(any(o[i]) for i in (1, 2, 5)):
+        if tuple(map(int, chain.axis)) != cls.AXES or any(any(o[i]) for i in (1, 2, 5)):
             raise ValueError(
                 f"leg chain with axes {chain.axis} and offsets {o} is not a yaw-roll-pitch hip, "
                 "pitch knee and pitch-roll ankle"
             )
-        return cls(tuple(chain.axis_sign), o[0], o[3], o[4], chain.p_tip)
+        point = lambda a: tuple(map(float, a))  # noqa: E731
+        return cls(tuple(map(float, chain.axis_sign)), point(o[0]), point(o[3]), point(o[4]), point(chain.p_tip))
 
     def forward(self, q) -> tuple[tuple[float, ...], tuple[float, float, float]]:
         """R_TS (nine floats, row-major) and p_TS (m) for the six leg

@@ -2,10 +2,9 @@
 
 Rotation matrices are ``(..., 3, 3)`` arrays and rotation vectors (axis times
 angle, radians) are ``(..., 3)`` arrays; every function broadcasts over the
-leading batch shape. :func:`log_so3_scalar` and :func:`is_rotation` are the
-exceptions: they take one rotation as nine plain floats, row-major, for the
-1 kHz single-sample paths, where a dozen numpy calls on 3×3 arrays would cost
-more than the arithmetic itself.
+leading batch shape. :func:`log_so3_rowmajor`, the compiled log that every
+other kernel calls, and :func:`is_rotation` take one rotation as nine
+entries, row-major.
 
 A rotation vector w = θ u of R satisfies R = exp([w]×) with θ in [0, π].
 """
@@ -15,6 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from handwalk.util.jit import kernel
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -104,7 +105,28 @@ def exp_so3(w: np.ndarray) -> np.ndarray:
 
 
 def log_so3(R: np.ndarray) -> np.ndarray:
-    """The rotation vector w of R, with |w| = θ in [0, π], ``(..., 3, 3) -> (..., 3)``.
+    """The rotation vector w of R, with |w| = θ in [0, π], ``(..., 3, 3) -> (..., 3)``
+    (:func:`log_so3_rowmajor` on every sample)."""
+    R = np.asarray(R, dtype=float)
+    if R.shape[-2:] != (3, 3):
+        raise ValueError(f"expected rotations (..., 3, 3), got {R.shape}")
+    flat = np.ascontiguousarray(R.reshape(-1, 9))
+    w = np.empty((flat.shape[0], 3))
+    _log_so3_many(flat, w)
+    return w.reshape(R.shape[:-2] + (3,))
+
+
+@kernel
+def _log_so3_many(R9, w):
+    for n in range(R9.shape[0]):
+        log_so3_rowmajor(R9[n], w[n])
+
+
+@kernel
+def log_so3_rowmajor(r, w):
+    """The rotation vector of the rotation ``r`` (nine entries, row-major)
+    into ``w`` (three), |w| = θ in [0, π]: the one implementation of log on
+    SO(3), compiled.
 
     Two well-conditioned branches. For θ ≤ π/2 the antisymmetric part
     v = vee(R − Rᵀ)/2 = sin θ u gives w = (θ / sin θ) v. For θ > π/2 the
@@ -112,55 +134,30 @@ def log_so3(R: np.ndarray) -> np.ndarray:
     its largest column, with the sign taken from v (at θ = π either sign is
     the same rotation).
     """
-    R = np.asarray(R, dtype=float)
-    v = 0.5 * np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
-        axis=-1,
-    )
-    sin_t = np.linalg.norm(v, axis=-1)
-    cos_t = np.clip(0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
-    theta = np.arctan2(sin_t, cos_t)
-
-    # θ ≤ π/2: θ / sin θ, with its series 1 + θ²/6 where sin θ is tiny.
-    tiny = sin_t < 1e-8
-    ratio = np.where(tiny, 1.0 + theta**2 / 6.0, theta / np.where(tiny, 1.0, sin_t))
-    w_small = ratio[..., None] * v
-
-    # θ > π/2: the axis from the symmetric part.
-    B = 0.5 * (R + np.swapaxes(R, -1, -2)) - cos_t[..., None, None] * np.eye(3)
-    k = np.argmax(np.diagonal(B, axis1=-2, axis2=-1), axis=-1)
-    col = np.take_along_axis(B, k[..., None, None], axis=-1)[..., 0]
-    u = col / np.linalg.norm(col, axis=-1, keepdims=True).clip(min=1e-300)
-    sign = np.where(np.sum(u * v, axis=-1) < 0.0, -1.0, 1.0)
-    w_large = (sign * theta)[..., None] * u
-
-    return np.where((cos_t >= 0.0)[..., None], w_small, w_large)
-
-
-def log_so3_scalar(r: tuple[float, ...] | list[float]) -> tuple[float, float, float]:
-    """:func:`log_so3` of one rotation given as nine floats, row-major.
-
-    Same branches as :func:`log_so3`, in plain floats.
-    """
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
-    vx, vy, vz = 0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)
+    vx, vy, vz = 0.5 * (r[7] - r[5]), 0.5 * (r[2] - r[6]), 0.5 * (r[3] - r[1])
     sin_t = math.sqrt(vx * vx + vy * vy + vz * vz)
-    cos_t = min(1.0, max(-1.0, 0.5 * (r00 + r11 + r22 - 1.0)))
+    cos_t = min(1.0, max(-1.0, 0.5 * (r[0] + r[4] + r[8] - 1.0)))
     theta = math.atan2(sin_t, cos_t)
     if cos_t >= 0.0:
+        # θ / sin θ, with its series 1 + θ²/6 where sin θ is tiny.
         ratio = 1.0 + theta * theta / 6.0 if sin_t < 1e-8 else theta / sin_t
-        return ratio * vx, ratio * vy, ratio * vz
-    d = (r00 - cos_t, r11 - cos_t, r22 - cos_t)
-    B = (
-        (d[0], 0.5 * (r01 + r10), 0.5 * (r02 + r20)),
-        (0.5 * (r01 + r10), d[1], 0.5 * (r12 + r21)),
-        (0.5 * (r02 + r20), 0.5 * (r12 + r21), d[2]),
-    )
-    k = max(range(3), key=d.__getitem__)
-    ux, uy, uz = B[0][k], B[1][k], B[2][k]
-    n = math.sqrt(ux * ux + uy * uy + uz * uz)
+        w[0], w[1], w[2] = ratio * vx, ratio * vy, ratio * vz
+        return
+    d0, d1, d2 = r[0] - cos_t, r[4] - cos_t, r[8] - cos_t
+    if d0 >= d1 and d0 >= d2:
+        ux, uy, uz = d0, 0.5 * (r[3] + r[1]), 0.5 * (r[6] + r[2])
+    elif d1 >= d2:
+        ux, uy, uz = 0.5 * (r[1] + r[3]), d1, 0.5 * (r[7] + r[5])
+    else:
+        ux, uy, uz = 0.5 * (r[2] + r[6]), 0.5 * (r[5] + r[7]), d2
+    n = max(math.sqrt(ux * ux + uy * uy + uz * uz), 1e-300)
     scale = theta / n if ux * vx + uy * vy + uz * vz >= 0.0 else -theta / n
-    return scale * ux, scale * uy, scale * uz
+    w[0], w[1], w[2] = scale * ux, scale * uy, scale * uz
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    log_so3(np.eye(3))
 
 
 def rotation_angle(R: np.ndarray) -> np.ndarray:
