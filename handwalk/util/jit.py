@@ -18,9 +18,14 @@ from __future__ import annotations
 
 import functools
 import importlib
+import os
 import time
 
-import numba
+# numba colours its error messages through colorama, which then writes a
+# terminal reset at exit: output that handwalk's --quiet must not have.
+os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")
+
+import numba  # noqa: E402
 
 #: The decorator of every compiled kernel.
 kernel = functools.partial(numba.njit, cache=True, nogil=True)
@@ -30,6 +35,9 @@ KERNEL_MODULES = (
     "handwalk.kinematics.rotations",
     "handwalk.kinematics.chain",
     "handwalk.kinematics.arm_ik",
+    "handwalk.kinematics.leg_ik",
+    "handwalk.walking.tridiagonal",
+    "handwalk.walking.zmp",
 )
 
 

@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from handwalk.util.jit import kernel
+
 
 def solve_tridiagonal(lower, diag, upper, rhs) -> np.ndarray:
     """Solve the tridiagonal system A x = rhs by the Thomas algorithm, O(n).
@@ -52,33 +54,41 @@ def solve_tridiagonal(lower, diag, upper, rhs) -> np.ndarray:
         )
     if n == 0:
         return rhs.copy()
-    # Plain Python floats: for n ≈ 10³ this loop beats per-element numpy calls.
-    a, b, c = lower.tolist(), diag.tolist(), upper.tolist()
-    cols = [rhs.tolist()] if rhs.ndim == 1 else [list(col) for col in rhs.T.tolist()]
-    cp = [0.0] * n
-    inv = [0.0] * n
-    denom = b[0]
-    if denom == 0.0:
+    x = np.ascontiguousarray(rhs.reshape(n, -1), dtype=float).copy()
+    if not _thomas(lower, diag, upper, x):
         raise ZeroDivisionError("zero pivot in the tridiagonal solve")
-    inv[0] = 1.0 / denom
+    return x[:, 0] if rhs.ndim == 1 else x
+
+
+@kernel
+def _thomas(a, b, c, x):
+    """The Thomas algorithm in place on the columns of ``x (n, k)``;
+    False at a zero pivot."""
+    n = b.shape[0]
+    cp = np.empty(n)
+    inv = np.empty(n)
+    if b[0] == 0.0:
+        return False
+    inv[0] = 1.0 / b[0]
     cp[0] = c[0] * inv[0]
     for i in range(1, n):
         denom = b[i] - a[i] * cp[i - 1]
         if denom == 0.0:
-            raise ZeroDivisionError("zero pivot in the tridiagonal solve")
+            return False
         inv[i] = 1.0 / denom
         cp[i] = c[i] * inv[i]
-    out = []
-    for d in cols:
-        x = [0.0] * n
-        x[0] = d[0] * inv[0]
+    for j in range(x.shape[1]):
+        x[0, j] = x[0, j] * inv[0]
         for i in range(1, n):
-            x[i] = (d[i] - a[i] * x[i - 1]) * inv[i]
+            x[i, j] = (x[i, j] - a[i] * x[i - 1, j]) * inv[i]
         for i in range(n - 2, -1, -1):
-            x[i] -= cp[i] * x[i + 1]
-        out.append(x)
-    result = np.array(out).T
-    return result[:, 0] if rhs.ndim == 1 else result
+            x[i, j] -= cp[i] * x[i + 1, j]
+    return True
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    solve_tridiagonal(np.zeros(3), np.ones(3), np.zeros(3), np.ones(3))
 
 
 def eq5_matrix(a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

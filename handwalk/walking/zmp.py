@@ -39,11 +39,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 
 from handwalk.constants import GRAVITY
 from handwalk.kinematics.chain import Tree, robot_tree
+from handwalk.util.jit import kernel
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,6 +158,12 @@ class WholeBody:
         self._com = np.array([b.com for b in out])  # (B, 3)
         self._I = np.array([b.inertia for b in out])  # (B, 3, 3)
         self._roots = np.array([b.root for b in out])
+        # The tree as arrays, for the kernels.
+        self._parent = np.array([b.parent for b in out], dtype=np.int64)
+        self._joint_col = np.array([b.joint_col for b in out], dtype=np.int64)
+        self._axis = np.array([b.axis for b in out], dtype=np.int64)
+        self._offset = np.array([b.offset for b in out], dtype=float)
+        self._prismatic = np.array([b.prismatic for b in out], dtype=float)
 
     # -- kinematics ---------------------------------------------------------
 
@@ -167,39 +175,12 @@ class WholeBody:
         """
         joints = np.asarray(joints, dtype=float)
         N = joints.shape[0]
-        B = self.num_bodies
-        R = np.empty((B, 3, 3, N))
-        p = np.empty((B, 3, N))
+        R = np.empty((self.num_bodies, 3, 3, N))
+        p = np.empty((self.num_bodies, 3, N))
         R[0] = np.moveaxis(np.asarray(R_WT, dtype=float), 0, -1)
         p[0] = np.asarray(p_WT, dtype=float).T
-        q = np.ascontiguousarray(joints.T)
-        for b in range(1, B):
-            body = self.bodies[b]
-            Ra = R[body.parent]
-            pb = p[b]
-            pb[...] = p[body.parent]
-            for j in range(3):
-                o = body.offset[j]
-                if o != 0.0:
-                    pb += o * Ra[:, j]
-            Rb = R[b]
-            ax = body.axis
-            if ax < 0:
-                Rb[...] = Ra
-                continue
-            if ax == 3:  # prismatic: same rotation, slide along the axis
-                Rb[...] = Ra
-                for j in range(3):
-                    if body.prismatic[j] != 0.0:
-                        pb += (body.prismatic[j] * q[body.joint_col]) * Ra[:, j]
-                continue
-            c = np.cos(q[body.joint_col])
-            s = np.sin(q[body.joint_col])
-            # Columns i, k rotate about column `ax`: R Rot(ax) keeps column ax.
-            i, k = (ax + 1) % 3, (ax + 2) % 3
-            Rb[:, ax] = Ra[:, ax]
-            Rb[:, i] = c * Ra[:, i] + s * Ra[:, k]
-            Rb[:, k] = c * Ra[:, k] - s * Ra[:, i]
+        _body_poses(self._parent, self._joint_col, self._axis, self._offset, self._prismatic,
+                    np.ascontiguousarray(joints.T), R, p)
         return R, p
 
     def body_of_link(self, link: str) -> tuple[int, np.ndarray, np.ndarray]:
@@ -235,46 +216,12 @@ class WholeBody:
             raise ValueError(f"need at least 3 samples for the ZMP, got {N}")
         if not dt > 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
-        m, M = self.mass, self.total_mass
-        s = self._com
-        # Body CoMs c = p + R s, (B, 3, N).
-        c = p + R[:, :, 0] * s[:, 0, None, None] + R[:, :, 1] * s[:, 1, None, None] + R[:, :, 2] * s[:, 2, None, None]
-        com = np.tensordot(m, c, axes=(0, 0)) / M  # (3, N)
-
-        # Translational angular momentum at half steps: Σ m c_k × c_{k+1} / dt.
-        a, b = c[:, :, :-1], c[:, :, 1:]
-        cross = np.stack(
-            [a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2], a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]],
-            axis=1,
-        )
-        H = np.tensordot(m, cross, axes=(0, 0))  # (3, N−1), times dt
-
-        # Rotational part. Over a half step the body turns by R_kᵀ R_{k+1} =
-        # exp([ω_B Δt]), whose axis is the same in both end frames, so
-        # ½ (I_W(k) + I_W(k+1)) ω_W = ½ (R_k + R_{k+1}) I ω_B. The vee of the
-        # antisymmetric part of R_kᵀ R_{k+1} is sin θ · axis, with entries
-        # r_a(k) · r_b(k+1) of the columns r; θ/sin θ ≈ 1 + sin²θ/6 + 3 sin⁴θ/40
-        # (rotations between samples are small).
-        R0, R1 = R[..., :-1], R[..., 1:]
-
-        def dot(a, b):  # column a of R_k · column b of R_{k+1}, (B, N−1)
-            return R0[:, 0, a] * R1[:, 0, b] + R0[:, 1, a] * R1[:, 1, b] + R0[:, 2, a] * R1[:, 2, b]
-
-        wx = 0.5 * (dot(2, 1) - dot(1, 2))
-        wy = 0.5 * (dot(0, 2) - dot(2, 0))
-        wz = 0.5 * (dot(1, 0) - dot(0, 1))
-        s2 = wx * wx + wy * wy + wz * wz
-        ratio = 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0))
-        wx *= ratio
-        wy *= ratio
-        wz *= ratio
-        I = self._I
-        h = [I[:, a, 0, None] * wx + I[:, a, 1, None] * wy + I[:, a, 2, None] * wz for a in range(3)]
-        Rs = R0 + R1
-        for i in range(3):
-            H[i] += 0.5 * (Rs[:, i, 0] * h[0] + Rs[:, i, 1] * h[1] + Rs[:, i, 2] * h[2]).sum(axis=0)
-        H /= dt
-
+        M = self.total_mass
+        R = np.ascontiguousarray(R, dtype=float)
+        p = np.ascontiguousarray(p, dtype=float)
+        com = np.empty((3, N))
+        H = np.empty((3, N - 1))
+        _momenta(self.mass, self._com, self._I, R, p, dt, com, H)
         P = M * np.diff(com, axis=1) / dt
         P_dot = np.diff(P, axis=1) / dt  # at samples 1..N−2
         L_dot = np.diff(H, axis=1) / dt
@@ -293,6 +240,109 @@ class WholeBody:
         fz[1:-1] = f_z
         fz[0], fz[-1] = fz[1], fz[-2]
         return ZmpResult(p_zmp=p_zmp, com=com.T.copy(), eq5_coefficient=a5, f_z=fz)
+
+
+@kernel
+def _body_poses(parent, joint_col, axis, offset, prismatic, q, R, p):
+    """The world poses of bodies 1..B−1 into ``R (B, 3, 3, N)`` and
+    ``p (B, 3, N)``, from the torso's (body 0, already there) and the joint
+    angles ``q (30, N)``: each body is its parent's pose, moved by the joint
+    origin ``offset`` and turned about the coordinate ``axis`` (0, 1, 2;
+    −1 welded, 3 prismatic along ``prismatic``)."""
+    for b in range(1, parent.shape[0]):
+        a = parent[b]
+        ax = axis[b]
+        for n in range(q.shape[1]):
+            for r in range(3):
+                p[b, r, n] = p[a, r, n] + R[a, r, 0, n] * offset[b, 0] + R[a, r, 1, n] * offset[b, 1] \
+                    + R[a, r, 2, n] * offset[b, 2]
+            if ax < 0 or ax == 3:
+                for r in range(3):
+                    for k in range(3):
+                        R[b, r, k, n] = R[a, r, k, n]
+                if ax == 3:  # prismatic: same rotation, slide along the axis
+                    x = q[joint_col[b], n]
+                    for r in range(3):
+                        p[b, r, n] += x * (R[a, r, 0, n] * prismatic[b, 0] + R[a, r, 1, n] * prismatic[b, 1]
+                                           + R[a, r, 2, n] * prismatic[b, 2])
+                continue
+            c, s = math.cos(q[joint_col[b], n]), math.sin(q[joint_col[b], n])
+            # Columns i, k rotate about column `ax`: R Rot(ax) keeps column ax.
+            i, k = (ax + 1) % 3, (ax + 2) % 3
+            for r in range(3):
+                R[b, r, ax, n] = R[a, r, ax, n]
+                R[b, r, i, n] = c * R[a, r, i, n] + s * R[a, r, k, n]
+                R[b, r, k, n] = c * R[a, r, k, n] - s * R[a, r, i, n]
+
+
+@kernel
+def _momenta(mass, com_B, inertia, R, p, dt, com, H):
+    """The whole-body CoM ``com (3, N)`` and the angular momentum about the
+    world origin at half steps ``H (3, N − 1)`` (times nothing: already
+    divided by dt), from body poses ``R (B, 3, 3, N)``, ``p (B, 3, N)``.
+
+    Translational part: Σ m c_k × c_{k+1} / dt. Rotational part: over a half
+    step the body turns by R_kᵀ R_{k+1} = exp([ω_B Δt]), whose axis is the
+    same in both end frames, so ½ (I_W(k) + I_W(k+1)) ω_W = ½ (R_k + R_{k+1})
+    I ω_B. The vee of the antisymmetric part of R_kᵀ R_{k+1} is sin θ ·
+    axis; θ / sin θ ≈ 1 + sin²θ/6 + 3 sin⁴θ/40 (rotations between samples
+    are small)."""
+    B, N = R.shape[0], R.shape[3]
+    M = 0.0
+    for b in range(B):
+        M += mass[b]
+    com[:, :] = 0.0
+    H[:, :] = 0.0
+    c0 = np.empty(3)
+    c1 = np.empty(3)
+    for b in range(B):
+        m = mass[b]
+        sx, sy, sz = com_B[b, 0], com_B[b, 1], com_B[b, 2]
+        for r in range(3):
+            c0[r] = p[b, r, 0] + R[b, r, 0, 0] * sx + R[b, r, 1, 0] * sy + R[b, r, 2, 0] * sz
+        for r in range(3):
+            com[r, 0] += m * c0[r]
+        for n in range(N - 1):
+            for r in range(3):
+                c1[r] = p[b, r, n + 1] + R[b, r, 0, n + 1] * sx + R[b, r, 1, n + 1] * sy + R[b, r, 2, n + 1] * sz
+                com[r, n + 1] += m * c1[r]
+            hx = m * (c0[1] * c1[2] - c0[2] * c1[1])
+            hy = m * (c0[2] * c1[0] - c0[0] * c1[2])
+            hz = m * (c0[0] * c1[1] - c0[1] * c1[0])
+            # Column u of R_k · column v of R_{k+1}.
+            d21 = R[b, 0, 2, n] * R[b, 0, 1, n + 1] + R[b, 1, 2, n] * R[b, 1, 1, n + 1] + R[b, 2, 2, n] * R[b, 2, 1, n + 1]
+            d12 = R[b, 0, 1, n] * R[b, 0, 2, n + 1] + R[b, 1, 1, n] * R[b, 1, 2, n + 1] + R[b, 2, 1, n] * R[b, 2, 2, n + 1]
+            d02 = R[b, 0, 0, n] * R[b, 0, 2, n + 1] + R[b, 1, 0, n] * R[b, 1, 2, n + 1] + R[b, 2, 0, n] * R[b, 2, 2, n + 1]
+            d20 = R[b, 0, 2, n] * R[b, 0, 0, n + 1] + R[b, 1, 2, n] * R[b, 1, 0, n + 1] + R[b, 2, 2, n] * R[b, 2, 0, n + 1]
+            d10 = R[b, 0, 1, n] * R[b, 0, 0, n + 1] + R[b, 1, 1, n] * R[b, 1, 0, n + 1] + R[b, 2, 1, n] * R[b, 2, 0, n + 1]
+            d01 = R[b, 0, 0, n] * R[b, 0, 1, n + 1] + R[b, 1, 0, n] * R[b, 1, 1, n + 1] + R[b, 2, 0, n] * R[b, 2, 1, n + 1]
+            wx, wy, wz = 0.5 * (d21 - d12), 0.5 * (d02 - d20), 0.5 * (d10 - d01)
+            s2 = wx * wx + wy * wy + wz * wz
+            ratio = 1.0 + s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0))
+            wx, wy, wz = wx * ratio, wy * ratio, wz * ratio
+            h0 = inertia[b, 0, 0] * wx + inertia[b, 0, 1] * wy + inertia[b, 0, 2] * wz
+            h1 = inertia[b, 1, 0] * wx + inertia[b, 1, 1] * wy + inertia[b, 1, 2] * wz
+            h2 = inertia[b, 2, 0] * wx + inertia[b, 2, 1] * wy + inertia[b, 2, 2] * wz
+            H[0, n] += hx + 0.5 * ((R[b, 0, 0, n] + R[b, 0, 0, n + 1]) * h0 + (R[b, 0, 1, n] + R[b, 0, 1, n + 1]) * h1
+                                   + (R[b, 0, 2, n] + R[b, 0, 2, n + 1]) * h2)
+            H[1, n] += hy + 0.5 * ((R[b, 1, 0, n] + R[b, 1, 0, n + 1]) * h0 + (R[b, 1, 1, n] + R[b, 1, 1, n + 1]) * h1
+                                   + (R[b, 1, 2, n] + R[b, 1, 2, n + 1]) * h2)
+            H[2, n] += hz + 0.5 * ((R[b, 2, 0, n] + R[b, 2, 0, n + 1]) * h0 + (R[b, 2, 1, n] + R[b, 2, 1, n + 1]) * h1
+                                   + (R[b, 2, 2, n] + R[b, 2, 2, n + 1]) * h2)
+            c0[0], c0[1], c0[2] = c1[0], c1[1], c1[2]
+    for r in range(3):
+        for n in range(N):
+            com[r, n] /= M
+        for n in range(N - 1):
+            H[r, n] /= dt
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    from handwalk.model import robot
+
+    q = np.repeat(robot.nominal_joint_angles()[None], 3, axis=0)
+    whole_body_zmp(np.repeat(np.eye(3)[None], 3, axis=0), np.array([[0.0, 0.0, 0.7]] * 3), q, 0.005)
 
 
 @functools.cache
