@@ -286,7 +286,7 @@ class _ArmModel:
     chain: chain.AxisChain
     lower: np.ndarray
     upper: np.ndarray
-    velocity_list: list[float]
+    velocity: np.ndarray
 
 
 @functools.cache
@@ -296,7 +296,7 @@ def _arm_model(side: str) -> _ArmModel:
         chain=chain.arm_axis_chain(side),
         lower=np.array([j.lower for j in joints]),
         upper=np.array([j.upper for j in joints]),
-        velocity_list=[j.velocity for j in joints],
+        velocity=np.array([j.velocity for j in joints]),
     )
 
 
@@ -716,19 +716,6 @@ def solve_arm_ik_batch(
     )
 
 
-def warm_up() -> None:
-    """Compile (or load) this module's kernels."""
-    m = _arm_model("l")
-    R, p = m.chain.forward_one(0.5 * (m.lower + m.upper))
-    solve_arm_ik_batch("l", R, p, 0.5 * (m.lower + m.upper))
-    _solve_one(m, "l", R.ravel().tolist(), p.tolist(), (0.5 * (m.lower + m.upper)).tolist(), ArmIkParams(),
-               _NO_LINEARIZATION)
-
-# ---------------------------------------------------------------------------
-# Emergency modes (Sec. 5)
-# ---------------------------------------------------------------------------
-
-
 class EmergencyMode(enum.Enum):
     """What an arm does when its IK fails; chosen per hand by the scenario."""
 
@@ -742,6 +729,9 @@ class ArmStatus(enum.IntEnum):
     OK = 0
     RELEASED = 1
     LIMP = 2
+
+
+_ARM_STATUS = tuple(ArmStatus)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -829,21 +819,66 @@ def arm_command(
 
 
 def _command(mode, m, solve_ok, q_solution, q_prev, q_meas, v_meas, dt, previous_status):
-    """The rule of :func:`arm_command` on plain floats (lists of seven), for
-    arguments already checked: (q, v, status, engaged)."""
+    """The rule of :func:`arm_command` for arguments already checked, on
+    sequences of seven floats: (q, v, status, engaged) (:func:`_command_kernel`)."""
+    q, v = np.empty(7), np.empty(7)
+    status, engaged = _command_kernel(
+        mode is EmergencyMode.LIMP, solve_ok, np.asarray(q_solution, dtype=float), np.asarray(q_prev, dtype=float),
+        np.asarray(q_meas, dtype=float), np.asarray(v_meas, dtype=float), m.velocity, dt, int(previous_status), q, v,
+    )
+    return q.tolist(), v.tolist(), _ARM_STATUS[status], engaged
+
+
+@kernel
+def _command_kernel(limp, solve_ok, q_solution, q_prev, q_meas, v_meas, velocity, dt, previous_status, q, v):
+    """The rule of :func:`arm_command` into ``q`` and ``v`` (seven each);
+    returns the ArmStatus code and whether an emergency began."""
     if solve_ok:
-        # Clipped to ±c by conditional expressions, cheaper than min(max()).
-        v = [
-            -c if (u := (a - b) / dt) < -c else (c if u > c else u)
-            for a, b, c in zip(q_solution, q_prev, m.velocity_list)
-        ]
-        return q_solution, v, ArmStatus.OK, False
-    engaged = previous_status == ArmStatus.OK
-    if mode is EmergencyMode.LIMP:
-        if all(map(math.isfinite, q_meas)) and all(map(math.isfinite, v_meas)):
-            return list(q_meas), list(v_meas), ArmStatus.LIMP, engaged
-        return list(q_prev), [0.0] * 7, ArmStatus.LIMP, engaged
-    return list(q_prev), [0.0] * 7, ArmStatus.RELEASED, engaged
+        for j in range(7):
+            q[j] = q_solution[j]
+            v[j] = min(max((q_solution[j] - q_prev[j]) / dt, -velocity[j]), velocity[j])
+        return 0, False  # ArmStatus.OK
+    engaged = previous_status == 0
+    measured = True
+    for j in range(7):
+        measured = measured and math.isfinite(q_meas[j]) and math.isfinite(v_meas[j])
+    for j in range(7):
+        if limp and measured:
+            q[j], v[j] = q_meas[j], v_meas[j]
+        else:
+            q[j], v[j] = q_prev[j], 0.0
+    return (2 if limp else 1), engaged  # ArmStatus.LIMP or RELEASED
+
+
+@kernel
+def _arm_tick(axis, sign, offsets, p_tip, lower, upper, velocity, limp, Rd, pd, q_prev, q_meas, v_meas,
+              previous_status, lin, tracked, prm, prm_recovery, dt, q, v):
+    """One arm's control tick (:func:`arm_commands_tick`) into ``q`` and
+    ``v``: the solve from q_prev (``prm``, or ``prm_recovery`` during an
+    emergency), tracking ``lin`` when ``tracked`` (a linearization with an
+    entry that is not finite is reset to none first), then the command
+    rule. Returns (ArmStatus code, emergency began, IkStatus code, J#
+    stored, linear solves)."""
+    if tracked:
+        total = 0.0
+        for j in range(lin.shape[0]):
+            total += lin[j]
+        if not math.isfinite(total):  # a finite sum has no NaN or infinity in it
+            lin[:] = 0.0
+    finite = True
+    for j in range(9):
+        finite = finite and math.isfinite(Rd[j])
+    for j in range(3):
+        finite = finite and math.isfinite(pd[j])
+    solution = q_prev.copy()
+    ik_status, stored, solves = 3, False, 0  # IkStatus.NON_FINITE_TARGET
+    if finite:
+        params = prm if previous_status == 0 else prm_recovery
+        ik_status, _, _, _, _, _, stored, solves = _solve(axis, sign, offsets, p_tip, lower, upper, Rd, pd, solution,
+                                                          params, lin, tracked)
+    status, engaged = _command_kernel(limp, ik_status == 0, solution, q_prev, q_meas, v_meas, velocity, dt,
+                                      previous_status, q, v)
+    return status, engaged, ik_status, stored, solves
 
 
 # ---------------------------------------------------------------------------
@@ -934,28 +969,37 @@ def arm_commands_tick(
         if not isinstance(r.mode, EmergencyMode):
             raise ValueError(f"mode must be an EmergencyMode, got {r.mode!r}")
         m = _check_side(r.side)
-        q_prev = list(r.q_previous)
-        if len(q_prev) != 7 or not all(map(math.isfinite, q_prev)):
+        q_prev = np.array(r.q_previous, dtype=float)
+        if q_prev.shape != (7,) or not np.isfinite(q_prev).all():
             raise ValueError("q_previous must be seven finite floats")
         if len(r.q_measured) != 7 or len(r.v_measured) != 7:
             raise ValueError("q_measured and v_measured must be seven floats each")
-        lin = r.linearization
-        if lin is not None:
-            if len(lin) != LINEARIZATION_SIZE:
-                raise ValueError(f"linearization must be {LINEARIZATION_SIZE} floats, got {len(lin)}")
-            if not math.isfinite(sum(lin)):  # a finite sum has no NaN or infinity in it
-                lin = _NO_LINEARIZATION
-        target = _target_floats(r.R_TH, r.p_TH)
-        solves = 0
-        if target is None:
-            ik_status, q_solution = IkStatus.NON_FINITE_TARGET, q_prev
-        else:
-            p = params if r.previous_status == ArmStatus.OK else _recovery_params(params)
-            s = _solve_one(m, r.side, target[0], target[1], q_prev, p, lin)
-            ik_status, q_solution, lin, solves = s.status, s.q, s.linearization, s.linear_solves
-        q, v, status, engaged = _command(
-            r.mode, m, ik_status == IkStatus.CONVERGED, q_solution, q_prev, r.q_measured, r.v_measured,
-            dt, r.previous_status,
+        Rd, pd = np.array(r.R_TH, dtype=float), np.array(r.p_TH, dtype=float)
+        if Rd.shape != (9,) or pd.shape != (3,):
+            raise ValueError(f"expected nine rotation and three position entries, got {Rd.size} and {pd.size}")
+        tracked = r.linearization is not None
+        if tracked and len(r.linearization) != LINEARIZATION_SIZE:
+            raise ValueError(f"linearization must be {LINEARIZATION_SIZE} floats, got {len(r.linearization)}")
+        lin = np.array(r.linearization, dtype=float) if tracked else np.zeros(LINEARIZATION_SIZE)
+        poisoned = tracked and not np.isfinite(lin).all()
+        q, v = np.empty(7), np.empty(7)
+        status, engaged, ik_status, stored, solves = _arm_tick(
+            *_kernel_model(m), m.velocity, r.mode is EmergencyMode.LIMP, Rd, pd, q_prev,
+            np.asarray(r.q_measured, dtype=float), np.asarray(r.v_measured, dtype=float), int(r.previous_status),
+            lin, tracked, _parameter_vector(params), _parameter_vector(_recovery_params(params)), dt, q, v,
         )
-        out.append(ArmTick(q, v, status, engaged, ik_status, lin, solves))
+        carried = lin.tolist() if stored or poisoned else r.linearization
+        out.append(ArmTick(q.tolist(), v.tolist(), _ARM_STATUS[status], engaged, _IK_STATUS[ik_status], carried,
+                           solves))
     return out
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    m = _arm_model("l")
+    q0 = 0.5 * (m.lower + m.upper)
+    R, p = m.chain.forward_one(q0)
+    solve_arm_ik_batch("l", R, p, q0)
+    request = ArmRequest("l", EmergencyMode.RELEASE, R.ravel().tolist(), p.tolist(), q0.tolist(), q0.tolist(),
+                         [0.0] * 7, ArmStatus.OK, _NO_LINEARIZATION)
+    arm_commands_tick([request], 1e-3)

@@ -11,12 +11,15 @@ plane by :func:`foot_on_ground`: the sole tilted with the ground, at the
 ground's height under (x, y), lifted along world z. On level ground the
 result is the planned pose itself.
 
-Plain floats (rotations as nine floats, row-major), for the 1 kHz loops.
+Plain floats (rotations as nine floats, row-major); the functions the
+compensator's compiled tick calls are kernels, each with its float adapter.
 """
 
 from __future__ import annotations
 
 import math
+
+from handwalk.util.jit import kernel
 
 #: The level floor z = 0.
 LEVEL_GROUND = (0.0, 0.0, 1.0, 0.0)
@@ -67,6 +70,12 @@ def check_ground_plane(plane) -> tuple[float, float, float, float]:
 def ground_height(plane, x: float, y: float) -> float:
     """z (m) of the plane above (x, y): (d − n_x x − n_y y) / n_z."""
     n0, n1, n2, d = plane
+    return plane_height(float(n0), float(n1), float(n2), float(d), float(x), float(y))
+
+
+@kernel
+def plane_height(n0, n1, n2, d, x, y):
+    """:func:`ground_height` of the plane (n0, n1, n2, d), compiled."""
     return (d - n0 * x - n1 * y) / n2
 
 
@@ -74,6 +83,12 @@ def tilt_to_normal(n) -> tuple[float, ...]:
     """The smallest rotation taking e_z to the unit vector n (nine floats):
     about e_z × n by the angle between them (Rodrigues)."""
     n0, n1, n2 = n
+    return tilt_to(float(n0), float(n1), float(n2))
+
+
+@kernel
+def tilt_to(n0, n1, n2):
+    """:func:`tilt_to_normal` of (n0, n1, n2), compiled."""
     # axis·sin = e_z × n = (−n1, n0, 0); cos = n2.
     s2 = n0 * n0 + n1 * n1
     if s2 < 1e-30:
@@ -91,15 +106,21 @@ def foot_on_ground(plane, x: float, y: float, lift: float, yaw: float):
     ``lift`` (m) above the level plan's ground, heading ``yaw`` (rad), laid
     onto ``plane``: R_WF = tilt(n) Rz(yaw), p_WF = (x, y, ground height +
     lift)."""
-    T = tilt_to_normal(plane[:3])
+    n0, n1, n2, d = plane
+    return foot_on_plane(float(n0), float(n1), float(n2), float(d), float(x), float(y), float(lift), float(yaw))
+
+
+@kernel
+def foot_on_plane(n0, n1, n2, d, x, y, lift, yaw):
+    """:func:`foot_on_ground` on the plane (n0, n1, n2, d), compiled."""
+    t00, t01, t02, t10, t11, t12, t20, t21, t22 = tilt_to(n0, n1, n2)
     c, s = math.cos(yaw), math.sin(yaw)
-    t00, t01, t02, t10, t11, t12, t20, t21, t22 = T
     R = (
         t00 * c + t01 * s, -t00 * s + t01 * c, t02,
         t10 * c + t11 * s, -t10 * s + t11 * c, t12,
         t20 * c + t21 * s, -t20 * s + t21 * c, t22,
     )
-    return R, (x, y, ground_height(plane, x, y) + lift)
+    return R, (x, y, plane_height(n0, n1, n2, d, x, y) + lift)
 
 
 def lay_on_plane(plane, R_WF, p_WF):
@@ -117,3 +138,8 @@ def lay_on_plane(plane, R_WF, p_WF):
     x0, x1, x2 = x0 / m, x1 / m, x2 / m
     y0, y1, y2 = n1 * x2 - n2 * x1, n2 * x0 - n0 * x2, n0 * x1 - n1 * x0
     return (x0, y0, n0, x1, y1, n1, x2, y2, n2), (p_WF[0], p_WF[1], ground_height(plane, p_WF[0], p_WF[1]))
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    foot_on_ground(LEVEL_GROUND, 0.0, 0.0, 0.0, 0.0)

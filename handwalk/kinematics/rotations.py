@@ -158,6 +158,7 @@ def log_so3_rowmajor(r, w):
 def warm_up() -> None:
     """Compile (or load) this module's kernels."""
     log_so3(np.eye(3))
+    is_rotation(np.eye(3))
 
 
 def rotation_angle(R: np.ndarray) -> np.ndarray:
@@ -165,10 +166,17 @@ def rotation_angle(R: np.ndarray) -> np.ndarray:
     return np.linalg.norm(log_so3(R), axis=-1)
 
 
-def is_rotation(R: list[float], tolerance: float = 1e-6) -> bool:
-    """Whether a row-major 3×3 is a rotation: orthonormal rows within
-    ``tolerance`` and a positive determinant."""
-    a0, a1, a2, b0, b1, b2, c0, c1, c2 = R
+def is_rotation(R, tolerance: float = 1e-6) -> bool:
+    """Whether a row-major 3×3 (nine entries) is a rotation: orthonormal
+    rows within ``tolerance`` and a positive determinant
+    (:func:`is_rotation_rowmajor`)."""
+    return bool(is_rotation_rowmajor(np.asarray(R, dtype=float).ravel(), tolerance))
+
+
+@kernel
+def is_rotation_rowmajor(r, tolerance):
+    """:func:`is_rotation` of the nine entries ``r``, compiled."""
+    a0, a1, a2, b0, b1, b2, c0, c1, c2 = r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]
     return (
         abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= tolerance
         and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= tolerance

@@ -50,21 +50,30 @@ from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.kinematics.arm_ik import (
     LINEARIZATION_SIZE,
     ArmIkParams,
-    ArmRequest,
-    ArmStatus,
     EmergencyMode,
-    arm_commands_tick,
+    _parameter_vector,
+    _recovery_params,
 )
-from handwalk.kinematics.ground import LEVEL_GROUND, foot_on_ground, ground_height
 from handwalk.kinematics.chain import arm_chain
-from handwalk.kinematics.leg_ik import solve_leg_ik_scalar
+from handwalk.kinematics.ground import LEVEL_GROUND
+from handwalk.kinematics.rotations import is_rotation
 from handwalk.model import robot as robot_model
 from handwalk.model.spec import SIDES
 from handwalk.systems.gravity_feedforward import feedforward_gains
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT, POSE_SIZE
-from handwalk.walking.filters import low_pass_gain, low_pass_step
-from handwalk.walking.balance import BALANCE_STATE_SIZE, CAPTURE_ERROR, BalanceGains, balance_step
-from handwalk.kinematics.rotations import is_rotation
+from handwalk.walking.balance import BALANCE_STATE_SIZE, CAPTURE_ERROR, BalanceGains
+from handwalk.walking.compensator_tick import (
+    EMERGENCIES_L,
+    EMERGENCIES_R,
+    FIRST_HANDS_INVALID,
+    REJECTED,
+    ROTATION_TOLERANCE,
+    STATUS_L,
+    STATUS_R,
+    TickLayout,
+    compensator_tick,
+)
+from handwalk.walking.filters import low_pass_gain
 from handwalk.walking.reference import REF
 
 log = logging.getLogger(__name__)
@@ -94,12 +103,8 @@ class CompensatorSettings:
             raise ValueError(f"velocity_filter_s must be >= 0 s, got {self.velocity_filter_s!r}")
 
 
-# Counter slots in the "counters" state.
-REJECTED, EMERGENCIES_L, EMERGENCIES_R, STATUS_L, STATUS_R = range(5)
-
-_LIMP_CODE = float(ArmStatus.LIMP)
-_ARM_STATUS = {int(status): status for status in ArmStatus}  # a lookup is cheaper than ArmStatus(x)
-_ARM_ZEROS = (0.0,) * 7
+__all__ = ["CompensatorSettings", "BalanceCompensator", "REJECTED", "EMERGENCIES_L", "EMERGENCIES_R",
+           "STATUS_L", "STATUS_R"]
 
 
 class BalanceCompensator(LeafSystem):
@@ -150,12 +155,22 @@ class BalanceCompensator(LeafSystem):
         # RELEASE never reads the encoders: without a LIMP arm the tick skips
         # evaluating them and hands the solve zeros instead.
         self._reads_encoders = EmergencyMode.LIMP in settings.emergency
+        self._no_encoders = np.zeros(n)
+        self._no_zmp = np.zeros(2)
+        self._level = np.array(LEVEL_GROUND)
         # With hands_in_torso, X_TH of each hand at the initial joints (R_TH
         # row-major, p_TH), held instead of the command's.
-        self._hands_T = [
-            tuple(x.ravel().tolist() for x in arm_chain(side).forward(q0[robot_model.ARM[side]]))
+        self._use_hands_T = settings.hands_in_torso
+        self._hands_T = np.array([
+            np.concatenate([x.ravel() for x in arm_chain(side).forward(q0[robot_model.ARM[side]])])
             for side in SIDES
-        ] if settings.hands_in_torso else None
+        ]) if settings.hands_in_torso else np.zeros((2, 12))
+        # The tick's constants, as the compiled kernel reads them.
+        self._layout = tick_layout()
+        self._gains = settings.gains.vector()
+        self._limp = np.array([mode is EmergencyMode.LIMP for mode in settings.emergency])
+        self._prm = _parameter_vector(settings.arm_ik)
+        self._prm_recovery = _parameter_vector(_recovery_params(settings.arm_ik))
 
         self._ref = self.DeclareAbstractInputPort("reference", Value[object](None))
         self._hands = self.DeclareVectorInputPort("desired_hand_poses", HAND_COMMAND_SIZE)
@@ -210,25 +225,15 @@ class BalanceCompensator(LeafSystem):
 
     # -- the tick -----------------------------------------------------------
     def _tick(self, context, discrete_state):
-        """One 1 ms tick, on plain floats: numpy costs microseconds per call
-        on 2- and 3-vectors, more than their arithmetic.
-
-        Every state group is read from and written into ``discrete_state``
-        in place: Drake hands a discrete update the current values, so
-        nothing is copied."""
+        """One 1 ms tick: the inputs and the Context's state arrays handed to
+        the compiled :func:`~handwalk.walking.compensator_tick.compensator_tick`,
+        which updates the state in place (Drake hands a discrete update the
+        current values, so nothing is copied)."""
         start = time.perf_counter()
         s = self._s
-        n = self._n
-        dt = CONTROL_PERIOD_S
-        cmd = discrete_state.get_mutable_value(self._cmd)
-        counters = discrete_state.get_mutable_value(self._counters)
-        primed_value = discrete_state.get_mutable_value(self._primed)
-        primed = primed_value[0] > 0.0
-        q = cmd[:n].tolist()  # last tick's command; updated below
-        q_prev = q[:]
         reference = self._ref.Eval(context)
         try:
-            ref = reference.balance_sample(context.get_time())
+            ref = np.array(reference.balance_sample(context.get_time()))
         except AttributeError:
             if hasattr(reference, "balance_sample"):
                 raise  # a fault inside the sampler, not a wrong type
@@ -236,165 +241,69 @@ class BalanceCompensator(LeafSystem):
                 "the compensator's reference input must carry a WalkingReference or a "
                 f"ConstantBalanceReference, got {type(reference).__name__}"
             ) from None
-
-        # 1. The hand command, rejected at the port if it is not finite or
-        #    its orientations are not rotations.
-        hands_in = self._hands.Eval(context)
-        hand_target = discrete_state.get_mutable_value(self._hand_target)
-        hands = hands_in.tolist()
-        if primed and hands == hand_target.tolist():
-            pass  # the command held still: it was checked when it arrived
-        elif all(map(math.isfinite, hands)) and _rotations_valid(hands, self._hand_slot):
-            hand_target[:] = hands_in
-        elif primed:
-            counters[REJECTED] += 1
-            hands = hand_target.tolist()
-        else:
-            raise ValueError("the first hand command is not finite; there is nothing to hold")
-
-        # 2. Balance: the horizontal torso offset.
-        torso = self._torso.Eval(context).tolist()
-        R_WT_est, p_WT_est = torso[:9], torso[9:12]
-        offset_value = discrete_state.get_mutable_value(self._offset)
-        offset = offset_value.tolist()
-        if s.feedback:
-            balance_value = discrete_state.get_mutable_value(self._balance)
-            balance = balance_value.tolist()
-            zmp_x, zmp_y = self._zmp.Eval(context).tolist()
-            t0 = REF.torso_p.start
-            # The lean (lean_of) is the x, y of the torso z axis: R_WT[0:2, 2].
-            offset = balance_step(
-                balance,
-                (p_WT_est[0] - ref[t0], p_WT_est[1] - ref[t0 + 1]),
-                (zmp_x - ref[REF.zmp.start], zmp_y - ref[REF.zmp.start + 1]),
-                (R_WT_est[2], R_WT_est[5]),
-                ref[t0 + 2],
-                dt,
-                s.gains,
-                first=not primed,
-            )
-            offset_value[:] = offset
-            balance_value[:] = balance
-
-        # 3. Legs: feet at their world reference, torso at reference + offset.
-        #    On an estimated ground plane other than the plan's level floor,
-        #    the planned feet are laid onto it (kinematics.ground).
-        ground = tuple(self._ground.Eval(context).tolist()) if self._ground.HasValue(context) else LEVEL_GROUND
-        yaw_T = ref[REF.torso_yaw]
-        c_T, s_T = math.cos(yaw_T), math.sin(yaw_T)
-        x_T = ref[REF.torso_p.start] + offset[0]
-        y_T = ref[REF.torso_p.start + 1] + offset[1]
-        z_T = ref[REF.torso_p.start + 2]
-        level = ground == LEVEL_GROUND
-        if not level:
-            z_T += ground_height(ground, x_T, y_T)
-        for k, side in enumerate(SIDES):
-            f = REF.foot_p[k].start
-            if level:
-                # X_TF = X_WT⁻¹ X_WF with R_WT = Rz(yaw_T), R_WF = Rz(yaw_F).
-                yaw = ref[REF.foot_yaw[k]] - yaw_T
-                c, sn = math.cos(yaw), math.sin(yaw)
-                R_TF = (c, -sn, 0.0, sn, c, 0.0, 0.0, 0.0, 1.0)
-                dx, dy, dz = ref[f] - x_T, ref[f + 1] - y_T, ref[f + 2] - z_T
-            else:
-                R_WF, p_WF = foot_on_ground(ground, ref[f], ref[f + 1], ref[f + 2], ref[REF.foot_yaw[k]])
-                R_TF = (
-                    c_T * R_WF[0] + s_T * R_WF[3], c_T * R_WF[1] + s_T * R_WF[4], c_T * R_WF[2] + s_T * R_WF[5],
-                    c_T * R_WF[3] - s_T * R_WF[0], c_T * R_WF[4] - s_T * R_WF[1], c_T * R_WF[5] - s_T * R_WF[2],
-                    R_WF[6], R_WF[7], R_WF[8],
-                )
-                dx, dy, dz = p_WF[0] - x_T, p_WF[1] - y_T, p_WF[2] - z_T
-            leg = solve_leg_ik_scalar(side, R_TF, (c_T * dx + s_T * dy, c_T * dy - s_T * dx, dz))
-            # An over-stretched leg comes back straight and aimed at the
-            # target, which is safe to command; a non-finite one does not.
-            if leg is not None:
-                q[self._leg[side]] = leg[0]
-
-        # 4. Arms: hands at the input, from the dead-reckoned torso pose.
-        # Velocity feed-forward: only the legs have moved so far (the arms
-        # get theirs from their command below, the rest hold still).
-        v = [0.0] * n
-        if primed:
-            for cols in self._leg.values():
-                v[cols] = [(a - b) / dt for a, b in zip(q[cols], q_prev[cols])]
         if self._reads_encoders:
-            q_meas = self._enc_q.Eval(context).tolist()
-            v_meas = self._enc_v.Eval(context).tolist()
-        previous_status = counters[STATUS_L:STATUS_R + 1].tolist()
-        lin_value = discrete_state.get_mutable_value(self._arm_lin)
-        lin_all = lin_value.tolist()
-        lins = (lin_all[:LINEARIZATION_SIZE], lin_all[LINEARIZATION_SIZE:])
-        requests = []
-        for k, side in enumerate(SIDES):
-            if self._hands_T is None:
-                R_TH, p_TH = _in_torso(R_WT_est, p_WT_est, hands, *self._hand_slot[k])
-            else:
-                R_TH, p_TH = self._hands_T[k]
-            cols = self._arm[side]
-            requests.append(ArmRequest(
-                side, s.emergency[k], R_TH, p_TH, q_prev[cols],
-                q_meas[cols] if self._reads_encoders else _ARM_ZEROS,
-                v_meas[cols] if self._reads_encoders else _ARM_ZEROS,
-                _ARM_STATUS[int(previous_status[k])],
-                lins[k],
-            ))
-        arm_status = [0.0, 0.0]
-        arm_v_value = discrete_state.get_mutable_value(self._arm_v)
-        arm_v = arm_v_value.tolist()
-        for k, (side, arm) in enumerate(zip(SIDES, arm_commands_tick(requests, dt, s.arm_ik))):
-            if arm.linearization is not lins[k]:
-                lin_value[k * LINEARIZATION_SIZE:(k + 1) * LINEARIZATION_SIZE] = arm.linearization
-            if arm.engaged:
-                counters[EMERGENCIES_L + k] += 1
-                t_now, count = context.get_time(), counters[EMERGENCIES_L + k]
-                last = self._last_warning[k]
-                if last is None or count != last[1] or abs(t_now - last[0]) >= dt:
-                    self._last_warning[k] = (t_now, count)
-                    log.warning(
-                        "t=%.3f s: %s hand target unreachable by the arm IK; emergency mode %s",
-                        context.get_time(), side, s.emergency[k].value,
-                    )
-            counters[STATUS_L + k] = arm_status[k] = float(arm.status)
-            cols = self._arm[side]
-            q[cols] = arm.q
-            # A released or limp arm holds still: its filter restarts at rest.
-            if primed and arm.status == ArmStatus.OK:
-                v[cols] = arm_v[7 * k:7 * k + 7] = low_pass_step(arm_v[7 * k:7 * k + 7], arm.v, self._v_gain)
-            else:
-                v[cols] = arm_v[7 * k:7 * k + 7] = _ARM_ZEROS
-
-        arm_v_value[:] = arm_v
-
-        # 5. Desired joint state for the servos.
-        cmd[:n] = q
-        cmd[n:] = v
-        for k, side in enumerate(SIDES):
-            # A limp arm has lost its power: no gravity torque either.
-            if (arm_status[k] == _LIMP_CODE) != (previous_status[k] == _LIMP_CODE):
-                gains = discrete_state.get_mutable_value(self._ff_gains)
-                gains[self._arm[side]] = 0.0 if arm_status[k] == _LIMP_CODE else 1.0
-        primed_value[0] = 1.0
+            q_meas, v_meas = self._enc_q.Eval(context), self._enc_v.Eval(context)
+        else:
+            q_meas = v_meas = self._no_encoders
+        state = discrete_state.get_mutable_value
+        L = self._layout
+        counters = state(self._counters)
+        hands, engaged_l, engaged_r = compensator_tick(
+            ref, self._hands.Eval(context), self._torso.Eval(context),
+            self._zmp.Eval(context) if s.feedback else self._no_zmp,
+            self._ground.Eval(context) if self._ground.HasValue(context) else self._level,
+            q_meas, v_meas,
+            state(self._hand_target), counters, state(self._primed), state(self._cmd), state(self._offset),
+            state(self._balance), state(self._arm_lin), state(self._arm_v), state(self._ff_gains),
+            s.feedback, self._gains, self._limp, self._hands_T, self._use_hands_T, self._prm, self._prm_recovery,
+            self._v_gain, CONTROL_PERIOD_S,
+            L.ref_index, L.leg_cols, L.arm_cols, L.hand_slots, L.hip_y,
+            L.arm_axis, L.arm_sign, L.arm_offsets, L.arm_tip, L.arm_lower, L.arm_upper, L.arm_velocity,
+        )
+        if hands == FIRST_HANDS_INVALID:
+            raise ValueError("the first hand command is not finite; there is nothing to hold")
+        for k, began in enumerate((engaged_l, engaged_r)):
+            if began:
+                self._warn_emergency(k, context.get_time(), counters[EMERGENCIES_L + k])
         if self._tick_timer is not None:
             self._tick_timer.add_us((time.perf_counter() - start) * 1e6)
 
+    def _warn_emergency(self, k: int, t_now: float, count: float) -> None:
+        """Log arm k's new emergency once per event."""
+        last = self._last_warning[k]
+        if last is None or count != last[1] or abs(t_now - last[0]) >= CONTROL_PERIOD_S:
+            self._last_warning[k] = (t_now, count)
+            log.warning(
+                "t=%.3f s: %s hand target unreachable by the arm IK; emergency mode %s",
+                t_now, SIDES[k], self._s.emergency[k].value,
+            )
 
-def _rotations_valid(hands, slots, tolerance: float = 1e-6) -> bool:
+
+def _rotations_valid(hands, slots, tolerance: float = ROTATION_TOLERANCE) -> bool:
     """Whether every hand's R block (row-major, at hands[r0:r0 + 9]) is a
-    rotation (:func:`handwalk.kinematics.rotations.is_rotation`)."""
+    rotation (:func:`handwalk.kinematics.rotations.is_rotation`), as the tick
+    checks a hand command."""
     return all(is_rotation(hands[r0:r0 + 9], tolerance) for r0, _ in slots)
 
 
-def _in_torso(R_WT, p_WT, hands, r0, p0):
-    """X_TH = X_WT⁻¹ X_WH on plain floats: R_TH (nine, row-major) and p_TH
-    (three, m) of the hand pose stored at hands[r0:r0 + 12]."""
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = R_WT
-    h00, h01, h02, h10, h11, h12, h20, h21, h22 = hands[r0:r0 + 9]
-    # R_TH = R_WTᵀ R_WH: row i of R_TH is column i of R_WT times R_WH.
-    R_TH = [
-        a00 * h00 + a10 * h10 + a20 * h20, a00 * h01 + a10 * h11 + a20 * h21, a00 * h02 + a10 * h12 + a20 * h22,
-        a01 * h00 + a11 * h10 + a21 * h20, a01 * h01 + a11 * h11 + a21 * h21, a01 * h02 + a11 * h12 + a21 * h22,
-        a02 * h00 + a12 * h10 + a22 * h20, a02 * h01 + a12 * h11 + a22 * h21, a02 * h02 + a12 * h12 + a22 * h22,
-    ]
-    dx, dy, dz = hands[p0] - p_WT[0], hands[p0 + 1] - p_WT[1], hands[p0 + 2] - p_WT[2]
-    p_TH = [a00 * dx + a10 * dy + a20 * dz, a01 * dx + a11 * dy + a21 * dz, a02 * dx + a12 * dy + a22 * dz]
-    return R_TH, p_TH
+def tick_layout() -> TickLayout:
+    """The compensator tick's constant arrays (:class:`TickLayout`)."""
+    from handwalk.kinematics.arm_ik import _arm_model
+    from handwalk.kinematics.leg_ik import hip_centre
+
+    models = [_arm_model(side) for side in SIDES]
+    return TickLayout(
+        ref_index=np.array([REF.torso_p.start, REF.torso_yaw, REF.foot_p[0].start, REF.foot_yaw[0],
+                            REF.foot_p[1].start, REF.foot_yaw[1], REF.zmp.start], dtype=np.int64),
+        leg_cols=np.array([robot_model.LEG[side] for side in SIDES], dtype=np.int64),
+        arm_cols=np.array([robot_model.ARM[side] for side in SIDES], dtype=np.int64),
+        hand_slots=np.array([HAND_SLOT[side].start for side in SIDES], dtype=np.int64),
+        hip_y=np.array([hip_centre(side)[1] for side in SIDES]),
+        arm_axis=np.stack([m.chain.axis for m in models]),
+        arm_sign=np.stack([m.chain.axis_sign for m in models]),
+        arm_offsets=np.stack([m.chain.offsets for m in models]),
+        arm_tip=np.stack([m.chain.p_tip for m in models]),
+        arm_lower=np.stack([m.lower for m in models]),
+        arm_upper=np.stack([m.upper for m in models]),
+        arm_velocity=np.stack([m.velocity for m in models]),
+    )

@@ -36,6 +36,8 @@ KERNEL_MODULES = (
     "handwalk.kinematics.chain",
     "handwalk.kinematics.arm_ik",
     "handwalk.kinematics.leg_ik",
+    "handwalk.kinematics.ground",
+    "handwalk.walking.balance",
     "handwalk.walking.tridiagonal",
     "handwalk.walking.zmp",
 )

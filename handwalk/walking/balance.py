@@ -43,11 +43,13 @@ these choices give against model errors and pushes.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
 
 from handwalk.constants import GRAVITY
+from handwalk.util.jit import kernel
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,21 +105,27 @@ def compliance_step(
     measured − reference ZMP (m). lean: from :func:`lean_of` (rad). Each is an
     (x, y) pair of floats (any sequence of two). Returns the new (Δp, Δṗ); a
     clamped component has its rate zeroed so that it leaves the bound as
-    soon as the push reverses. Plain floats: the 1 kHz compensator calls it
-    on 2-vectors, where numpy's per-call cost exceeds the arithmetic.
+    soon as the push reverses (:func:`_compliance_axis` on each axis).
     """
-    M, D, K = gains.coefficients(torso_height)
-    limit = gains.limit_m
-    new_offset, new_rate = [], []
-    for d, r, e, lam in zip(offset, rate, zmp_error, lean):
-        push = -GRAVITY * (e + gains.k_tilt * torso_height * lam)
-        r = r + dt * ((push - D * r - K * d) / M)
-        d = d + dt * r
-        if abs(d) > limit:  # clamped: the rate is zeroed
-            d, r = min(max(d, -limit), limit), 0.0
-        new_offset.append(float(d))
-        new_rate.append(float(r))
-    return (new_offset[0], new_offset[1]), (new_rate[0], new_rate[1])
+    g = gains
+    x = _compliance_axis(float(offset[0]), float(rate[0]), float(zmp_error[0]), float(lean[0]), torso_height, dt,
+                         g.mass_ratio, g.damping_ratio, g.stiffness, g.k_tilt, g.limit_m)
+    y = _compliance_axis(float(offset[1]), float(rate[1]), float(zmp_error[1]), float(lean[1]), torso_height, dt,
+                         g.mass_ratio, g.damping_ratio, g.stiffness, g.k_tilt, g.limit_m)
+    return (x[0], y[0]), (x[1], y[1])
+
+
+@kernel
+def _compliance_axis(d, r, e, lean, h, dt, mass_ratio, damping_ratio, stiffness, k_tilt, limit):
+    """:func:`compliance_step` on one axis: the new (Δp, Δṗ)."""
+    M = mass_ratio * h
+    D = 2.0 * damping_ratio * math.sqrt((stiffness + GRAVITY) * (M - h))
+    push = -GRAVITY * (e + k_tilt * h * lean)
+    r = r + dt * ((push - D * r - stiffness * d) / M)
+    d = d + dt * r
+    if abs(d) > limit:  # clamped: the rate is zeroed
+        d, r = min(max(d, -limit), limit), 0.0
+    return d, r
 
 
 # -- the fast stabilizer: DCM feedback to the ZMP, realized by the torso ----
@@ -177,13 +185,17 @@ def dcm_filter_step(
     filter delays a ramp by its time constant), which is the delay of the
     DCM estimate. Returns the new (position, velocity), (m, m/s).
     """
+    x = _dcm_filter_axis(float(position[0]), float(velocity[0]), float(measured[0]), dt, time_constant)
+    y = _dcm_filter_axis(float(position[1]), float(velocity[1]), float(measured[1]), dt, time_constant)
+    return (x[0], y[0]), (x[1], y[1])
+
+
+@kernel
+def _dcm_filter_axis(x, v, measured, dt, time_constant):
+    """:func:`dcm_filter_step` on one axis: the new (position, velocity)."""
     a = dt / (time_constant + dt)
-    new_position, new_velocity = [], []
-    for x, v, m in zip(position, velocity, measured):
-        x_new = x + a * (m - x)
-        new_velocity.append(v + a * ((x_new - x) / dt - v))
-        new_position.append(x_new)
-    return (new_position[0], new_position[1]), (new_velocity[0], new_velocity[1])
+    x_new = x + a * (measured - x)
+    return x_new, v + a * ((x_new - x) / dt - v)
 
 
 def stabilizer_correction(
@@ -238,15 +250,20 @@ def stabilizer_correction(
         The new Δp, each component clamped to ±``limit_m`` (m), and the
         desired ZMP shift Δz_d (m), both (x, y).
     """
-    k_total = 1.0 + gains.k_dcm / omega
-    new_offset, zmp_shift = [], []
-    limit = gains.limit_m
-    for d, c, v, e in zip(offset, com_error, com_velocity_error, zmp_error):
-        shift = k_total * (c + v / omega)
-        d = d + dt * (gains.k_zmp * (e - shift) - gains.leak * d)
-        new_offset.append(min(max(d, -limit), limit))
-        zmp_shift.append(shift)
-    return (new_offset[0], new_offset[1]), (zmp_shift[0], zmp_shift[1])
+    g = gains
+    x = _stabilizer_axis(float(offset[0]), float(com_error[0]), float(com_velocity_error[0]), float(zmp_error[0]),
+                         omega, dt, g.k_dcm, g.k_zmp, g.leak, g.limit_m)
+    y = _stabilizer_axis(float(offset[1]), float(com_error[1]), float(com_velocity_error[1]), float(zmp_error[1]),
+                         omega, dt, g.k_dcm, g.k_zmp, g.leak, g.limit_m)
+    return (x[0], y[0]), (x[1], y[1])
+
+
+@kernel
+def _stabilizer_axis(d, c, v, e, omega, dt, k_dcm, k_zmp, leak, limit):
+    """:func:`stabilizer_correction` on one axis: the new Δp and Δz_d."""
+    shift = (1.0 + k_dcm / omega) * (c + v / omega)
+    d = d + dt * (k_zmp * (e - shift) - leak * d)
+    return min(max(d, -limit), limit), shift
 
 
 # -- the combined law: slow compliance + fast stabilizer --------------------
@@ -279,6 +296,10 @@ class BalanceGains:
     def __post_init__(self):
         if not (math.isfinite(self.zmp_split_s) and self.zmp_split_s > 0.0):
             raise ValueError(f"zmp_split_s must be positive, got {self.zmp_split_s}")
+
+    def vector(self) -> np.ndarray:
+        """The gains as the float vector :func:`balance_kernel` reads."""
+        return _gain_vector(self)
 
 
 def balance_step(
@@ -320,34 +341,62 @@ def balance_step(
         gains: :class:`BalanceGains`.
         first: the first step: the filters start at the measurement.
     """
-    zmp_shift = (0.0, 0.0)
-    stabilizer = gains.stabilizer
-    if stabilizer is not None:
-        com_error = (torso_error[0] - state[SLOW_OFFSET.start], torso_error[1] - state[SLOW_OFFSET.start + 1])
+    values = np.asarray(state, dtype=float)
+    x, y = balance_kernel(values, float(torso_error[0]), float(torso_error[1]), float(zmp_error[0]),
+                          float(zmp_error[1]), float(lean[0]), float(lean[1]), torso_height, dt, gains.vector(),
+                          first)
+    state[:] = values.tolist() if isinstance(state, list) else values
+    return x, y
+
+
+@functools.cache
+def _gain_vector(gains: BalanceGains) -> np.ndarray:
+    c, st = gains.compliance, gains.stabilizer
+    v = np.array([c.mass_ratio, c.damping_ratio, c.stiffness, c.k_tilt, c.limit_m,
+                  0.0 if st is None else 1.0, *((st.k_dcm, st.k_zmp, st.leak, st.limit_m, st.filter_s)
+                                               if st is not None else (0.0, 0.0, 0.0, 0.0, 1.0)),
+                  gains.zmp_split_s])
+    v.setflags(write=False)
+    return v
+
+
+# Slots of the gain vector (:meth:`BalanceGains.vector`).
+_MASS_RATIO, _DAMPING_RATIO, _STIFFNESS, _K_TILT, _COMPLIANCE_LIMIT = range(5)
+_STABILIZER_ON, _K_DCM, _K_ZMP, _LEAK, _STABILIZER_LIMIT, _FILTER_S, _ZMP_SPLIT_S = range(5, 12)
+
+
+@kernel
+def balance_kernel(state, tex, tey, ezx, ezy, lean_x, lean_y, h, dt, g, first):
+    """:func:`balance_step` compiled: ``state`` an array (updated in place),
+    the errors and the lean per axis, the gains as :meth:`BalanceGains.vector`."""
+    shift_x = shift_y = 0.0
+    if g[_STABILIZER_ON] != 0.0:
+        cx, cy = tex - state[0], tey - state[1]  # less the slow offset (SLOW_OFFSET)
         if first:
-            state[COM_ERROR] = com_error
-            state[COM_RATE] = (0.0, 0.0)
-            state[ZMP_MEAN] = zmp_error
-        position, velocity = dcm_filter_step(
-            tuple(state[COM_ERROR]), tuple(state[COM_RATE]), com_error, dt, stabilizer.filter_s
-        )
-        a = dt / (gains.zmp_split_s + dt)
-        mean = [m + a * (e - m) for m, e in zip(state[ZMP_MEAN], zmp_error)]
-        fast_zmp = (zmp_error[0] - mean[0], zmp_error[1] - mean[1])
-        omega = lipm_omega(torso_height)
-        fast, zmp_shift = stabilizer_correction(
-            tuple(state[FAST_OFFSET]), position, velocity, fast_zmp, omega, dt, stabilizer
-        )
-        state[CAPTURE_ERROR] = (position[0] + velocity[0] / omega, position[1] + velocity[1] / omega)
-        state[COM_ERROR], state[COM_RATE], state[ZMP_MEAN], state[FAST_OFFSET] = position, velocity, mean, fast
-    slow, rate = compliance_step(
-        tuple(state[SLOW_OFFSET]),
-        tuple(state[SLOW_RATE]),
-        (zmp_error[0] - zmp_shift[0], zmp_error[1] - zmp_shift[1]),
-        lean,
-        torso_height,
-        dt,
-        gains.compliance,
-    )
-    state[SLOW_OFFSET], state[SLOW_RATE] = slow, rate
-    return slow[0] + state[FAST_OFFSET.start], slow[1] + state[FAST_OFFSET.start + 1]
+            state[6], state[7] = cx, cy  # COM_ERROR
+            state[8], state[9] = 0.0, 0.0  # COM_RATE
+            state[10], state[11] = ezx, ezy  # ZMP_MEAN
+        px, vx = _dcm_filter_axis(state[6], state[8], cx, dt, g[_FILTER_S])
+        py, vy = _dcm_filter_axis(state[7], state[9], cy, dt, g[_FILTER_S])
+        a = dt / (g[_ZMP_SPLIT_S] + dt)
+        mean_x = state[10] + a * (ezx - state[10])
+        mean_y = state[11] + a * (ezy - state[11])
+        omega = math.sqrt(GRAVITY / h)
+        fast_x, shift_x = _stabilizer_axis(state[4], px, vx, ezx - mean_x, omega, dt, g[_K_DCM], g[_K_ZMP],
+                                           g[_LEAK], g[_STABILIZER_LIMIT])
+        fast_y, shift_y = _stabilizer_axis(state[5], py, vy, ezy - mean_y, omega, dt, g[_K_DCM], g[_K_ZMP],
+                                           g[_LEAK], g[_STABILIZER_LIMIT])
+        state[12], state[13] = px + vx / omega, py + vy / omega  # CAPTURE_ERROR
+        state[6], state[7], state[8], state[9] = px, py, vx, vy
+        state[10], state[11], state[4], state[5] = mean_x, mean_y, fast_x, fast_y
+    sx, rx = _compliance_axis(state[0], state[2], ezx - shift_x, lean_x, h, dt, g[_MASS_RATIO], g[_DAMPING_RATIO],
+                              g[_STIFFNESS], g[_K_TILT], g[_COMPLIANCE_LIMIT])
+    sy, ry = _compliance_axis(state[1], state[3], ezy - shift_y, lean_y, h, dt, g[_MASS_RATIO], g[_DAMPING_RATIO],
+                              g[_STIFFNESS], g[_K_TILT], g[_COMPLIANCE_LIMIT])
+    state[0], state[1], state[2], state[3] = sx, sy, rx, ry
+    return sx + state[4], sy + state[5]
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    balance_step([0.0] * BALANCE_STATE_SIZE, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0.7, 0.001, BalanceGains(), True)
