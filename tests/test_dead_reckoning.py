@@ -1,17 +1,14 @@
 """Dead reckoning from the support foot (handwalk.kinematics.dead_reckoning)."""
 
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from handwalk.kinematics.chain import leg_axis_chain
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from handwalk.kinematics.dead_reckoning import (
-    LegFloats,
     footprint_of_pose,
     mean_pose,
     place_feet,
@@ -24,25 +21,21 @@ from handwalk.kinematics.dead_reckoning import (
 from handwalk.model import robot
 
 
-def test_closed_form_leg_kinematics_matches_the_chain():
-    """The estimator's closed-form sole pose equals the serial chain's (the
-    array forward kinematics checked against Drake), to rounding, over the
-    joint range and beyond, for both legs; negative axis signs are honoured."""
+def test_the_estimators_leg_kinematics_is_the_chains():
+    """The estimator's sole pose (the compiled axis-chain kernel on floats)
+    equals the serial chain's product of rigid transforms (checked against
+    Drake in test_chain), to rounding, over the joint range and beyond, for
+    both legs."""
+    from handwalk.kinematics.chain import leg_chain
+
     rng = np.random.default_rng(12)
     for side in robot.LEG:
         for _ in range(200):
             q = rng.uniform(-2.0, 2.0, 6)
-            R_TS, p_TS = sole_in_torso(side, q)
+            R_TS, p_TS = leg_chain(side).forward(q)
             R9, p = sole_in_torso_scalar(side, q.tolist())
             np.testing.assert_allclose(np.reshape(R9, (3, 3)), R_TS, rtol=0, atol=1e-14)
             np.testing.assert_allclose(p, p_TS, rtol=0, atol=1e-14)
-    chain = leg_axis_chain("l")
-    flipped = dataclasses.replace(chain, axis_sign=(-1.0, 1.0, -1.0, -1.0, -1.0, 1.0))
-    q = rng.uniform(-1.0, 1.0, 6).tolist()
-    for closed_form, chained in zip(LegFloats.of(flipped).forward(q), flipped.forward_floats(q)):
-        np.testing.assert_allclose(closed_form, chained, rtol=0, atol=1e-14)
-    with pytest.raises(ValueError, match="not a yaw-roll-pitch hip"):
-        LegFloats.of(dataclasses.replace(chain, axis=(2, 0, 1, 1, 0, 1)))
 
 
 def test_torso_pose_round_trips_through_a_tilted_support_sole():

@@ -37,22 +37,37 @@ constant τ = h / K (0.4 s for σ_g = 5 mrad/s, σ_m = 2 mrad at 1 kHz). A
 constant gyro bias b would leave a steady error b τ, which is why τ stays
 bounded (:data:`MAX_TIME_CONSTANT_S`).
 
-Quaternions are (w, x, y, z) tuples of plain floats: the 1 kHz estimator
-calls these on 3- and 4-vectors, where numpy's per-call cost exceeds the
-arithmetic.
+Quaternions are (w, x, y, z) tuples of plain floats. Each function is a
+compiled kernel on float tuples (``quat_*``, :func:`attitude_kernel`), which
+the 1 kHz estimator's compiled tick calls, with a Python adapter that takes
+any sequence.
 """
 
 from __future__ import annotations
 
 import math
 
+from handwalk.util.jit import kernel
+
 #: The filter's time constant h/K never exceeds this (s): it bounds the
 #: error a gyro bias or an integration error can build up.
 MAX_TIME_CONSTANT_S = 2.0
 
 
+def floats(values) -> tuple[float, ...]:
+    """``values`` as a tuple of Python floats: the one argument type the
+    compiled kernels here are specialized for."""
+    return tuple(map(float, values))
+
+
 def quaternion_multiply(a, b) -> tuple[float, float, float, float]:
     """The Hamilton product a ⊗ b of quaternions (w, x, y, z)."""
+    return quat_multiply(floats(a), floats(b))
+
+
+@kernel
+def quat_multiply(a, b):
+    """:func:`quaternion_multiply` of two 4-tuples, compiled."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
     return (
@@ -65,6 +80,12 @@ def quaternion_multiply(a, b) -> tuple[float, float, float, float]:
 
 def quaternion_exp(theta) -> tuple[float, float, float, float]:
     """Exp: the unit quaternion of the rotation by |θ| rad about θ/|θ|."""
+    return quat_exp(floats(theta))
+
+
+@kernel
+def quat_exp(theta):
+    """:func:`quaternion_exp` of a 3-tuple, compiled."""
     x, y, z = theta
     angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-8:
@@ -79,6 +100,12 @@ def quaternion_exp(theta) -> tuple[float, float, float, float]:
 def quaternion_log(q) -> tuple[float, float, float]:
     """Log: the rotation vector θ (rad, |θ| ≤ π) of the unit quaternion q,
     the shorter way round (q and −q give the same θ)."""
+    return quat_log(floats(q))
+
+
+@kernel
+def quat_log(q):
+    """:func:`quaternion_log` of a 4-tuple, compiled."""
     w, x, y, z = q
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
@@ -92,10 +119,26 @@ def quaternion_log(q) -> tuple[float, float, float]:
 
 def quaternion_normalized(q) -> tuple[float, float, float, float]:
     """q / |q|; raises ValueError for a zero or non-finite quaternion."""
+    q = floats(q)
+    if not quat_is_normalizable(q):
+        raise ValueError(f"not a quaternion of finite, non-zero norm: {q!r}")
+    return quat_normalized(q)
+
+
+@kernel
+def quat_is_normalizable(q):
+    """Whether the 4-tuple q has a finite, non-zero norm."""
     w, x, y, z = q
     n = math.sqrt(w * w + x * x + y * y + z * z)
-    if not (n > 0.0 and math.isfinite(n)):
-        raise ValueError(f"not a quaternion of finite, non-zero norm: {tuple(q)!r}")
+    return n > 0.0 and math.isfinite(n)
+
+
+@kernel
+def quat_normalized(q):
+    """:func:`quaternion_normalized` of a 4-tuple whose norm is finite and
+    non-zero (:func:`quat_is_normalizable`), compiled."""
+    w, x, y, z = q
+    n = math.sqrt(w * w + x * x + y * y + z * z)
     return (w / n, x / n, y / n, z / n)
 
 
@@ -152,19 +195,34 @@ def attitude_step(q_previous, w_previous, w, q_measured, gain: float, dt: float)
     """One filter tick: the new attitude estimate q_WI (unit, w ≥ 0 not
     enforced) from the previous estimate ``q_previous``, the previous and
     current gyro readings ``w_previous``, ``w`` (w_WI_I, rad/s, body axes)
-    and the current IMU orientation ``q_measured`` (need not be unit).
+    and the current IMU orientation ``q_measured`` (need not be unit; raises
+    ValueError if it has no finite, non-zero norm).
 
     ``gain`` (0, 1] is K; ``dt`` the tick (s). Returns a 4-tuple.
     """
+    q_measured = floats(q_measured)
+    if gain > 0.0 and not quat_is_normalizable(q_measured):
+        raise ValueError(f"not a quaternion of finite, non-zero norm: {q_measured!r}")
+    return attitude_kernel(floats(q_previous), floats(w_previous), floats(w), q_measured, float(gain), float(dt))
+
+
+@kernel
+def attitude_kernel(q_previous, w_previous, w, q_measured, gain, dt):
+    """:func:`attitude_step` on tuples, compiled (q_measured normalizable)."""
     w0, w1, w2 = w_previous
     v0, v1, v2 = w
     half = 0.5 * dt
-    q_pred = quaternion_multiply(q_previous, quaternion_exp((half * (w0 + v0), half * (w1 + v1), half * (w2 + v2))))
+    q_pred = quat_multiply(q_previous, quat_exp((half * (w0 + v0), half * (w1 + v1), half * (w2 + v2))))
     if gain > 0.0:
         pw, px, py, pz = q_pred
-        mw, mx, my, mz = quaternion_normalized(q_measured)
         # q_pred⁻¹ ⊗ q_meas, with q_pred⁻¹ = conj(q_pred) for a unit q_pred.
-        error = quaternion_multiply((pw, -px, -py, -pz), (mw, mx, my, mz))
-        e0, e1, e2 = quaternion_log(error)
-        q_pred = quaternion_multiply(q_pred, quaternion_exp((gain * e0, gain * e1, gain * e2)))
-    return quaternion_normalized(q_pred)
+        error = quat_multiply((pw, -px, -py, -pz), quat_normalized(q_measured))
+        e0, e1, e2 = quat_log(error)
+        q_pred = quat_multiply(q_pred, quat_exp((gain * e0, gain * e1, gain * e2)))
+    return quat_normalized(q_pred)
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    attitude_step((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), 0.5, 0.001)
+    quaternion_normalized((1.0, 0.0, 0.0, 0.0))

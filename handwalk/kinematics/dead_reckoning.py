@@ -27,9 +27,9 @@ over. White noise of σ per tick averages down to σ/√n over n ticks of
 double support (the filtered attitude's error, correlated over its time
 constant, does not average further).
 
-Poses are plain floats: rotations as nine floats, row-major; the 1 kHz
-estimator calls these on 3-vectors, where numpy's per-call cost exceeds the
-arithmetic.
+Poses are plain floats: rotations as nine floats, row-major. Each function
+is a compiled kernel (``*_kernel``), which the 1 kHz estimator's compiled
+tick calls, with a Python adapter that takes any sequence.
 """
 
 from __future__ import annotations
@@ -40,14 +40,22 @@ import math
 
 import numpy as np
 
-from handwalk.kinematics.chain import AxisChain, leg_axis_chain
-from handwalk.kinematics.ground import lay_on_plane
+from handwalk.kinematics.attitude import floats
+from handwalk.kinematics.chain import leg_axis_chain
+from handwalk.kinematics.ground import lay_on_plane_kernel
+from handwalk.util.jit import kernel
 
 
 def torso_from_sole(R_WT, p_WS, p_TS) -> tuple[float, float, float]:
     """p_WT = p_WS − R_WT p_TS (m): the torso position from the attitude
     R_WT (nine floats), the sole position p_WS in world and the sole
     position p_TS in the torso frame."""
+    return torso_from_sole_kernel(floats(R_WT), floats(p_WS), floats(p_TS))
+
+
+@kernel
+def torso_from_sole_kernel(R_WT, p_WS, p_TS):
+    """:func:`torso_from_sole` on float tuples, compiled."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = R_WT
     x, y, z = p_TS
     return (
@@ -60,6 +68,12 @@ def torso_from_sole(R_WT, p_WS, p_TS) -> tuple[float, float, float]:
 def sole_in_world(R_WT, p_WT, R_TS, p_TS) -> tuple[tuple[float, ...], tuple[float, float, float]]:
     """X_WS = X_WT X_TS: R_WS (nine floats) and p_WS (m) of a sole at X_TS
     seen from a torso at X_WT."""
+    return sole_in_world_kernel(floats(R_WT), floats(p_WT), floats(R_TS), floats(p_TS))
+
+
+@kernel
+def sole_in_world_kernel(R_WT, p_WT, R_TS, p_TS):
+    """:func:`sole_in_world` on float tuples, compiled."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = R_WT
     s00, s01, s02, s10, s11, s12, s20, s21, s22 = R_TS
     x, y, z = p_TS
@@ -77,7 +91,13 @@ def sole_in_world(R_WT, p_WT, R_TS, p_TS) -> tuple[tuple[float, ...], tuple[floa
 def footprint_of_pose(R_WS, p_WS) -> tuple[float, float, float]:
     """The footprint (x, y, yaw) (m, rad) of a sole pose: its position's x
     and y, and the heading of its x axis in the world's horizontal plane."""
-    return (p_WS[0], p_WS[1], math.atan2(R_WS[3], R_WS[0]))
+    return footprint_kernel(float(R_WS[0]), float(R_WS[3]), float(p_WS[0]), float(p_WS[1]))
+
+
+@kernel
+def footprint_kernel(r00, r10, x, y):
+    """:func:`footprint_of_pose` from R_WS's first column (r00, r10) and p_WS's x, y."""
+    return (x, y, math.atan2(r10, r00))
 
 
 def level_sole_pose(footprint) -> tuple[tuple[float, ...], tuple[float, float, float]]:
@@ -95,14 +115,27 @@ def mean_pose(total, count: float) -> tuple[tuple[float, ...], tuple[float, floa
     and the projection moves it by as little."""
     if not count >= 1.0:
         raise ValueError(f"a mean needs at least one sample, got {count!r}")
+    return mean_pose_kernel(np.asarray(total, dtype=float), float(count))
+
+
+@kernel
+def mean_pose_kernel(total, count):
+    """:func:`mean_pose` of the 12-array ``total``, compiled (count >= 1)."""
     k = 1.0 / count
-    mean = [k * v for v in total]
-    return orthonormalized(mean[:9]), (mean[9], mean[10], mean[11])
+    R = orthonormalized_kernel((k * total[0], k * total[1], k * total[2], k * total[3], k * total[4],
+                                k * total[5], k * total[6], k * total[7], k * total[8]))
+    return R, (k * total[9], k * total[10], k * total[11])
 
 
 def orthonormalized(R) -> tuple[float, ...]:
     """The rotation nearest a near-rotation R (nine floats), to first order:
     Gram–Schmidt on its first two columns, the third their cross product."""
+    return orthonormalized_kernel(floats(R))
+
+
+@kernel
+def orthonormalized_kernel(R):
+    """:func:`orthonormalized` of a 9-tuple, compiled."""
     r00, r01, _, r10, r11, _, r20, r21, _ = R
     n = math.sqrt(r00 * r00 + r10 * r10 + r20 * r20)
     if not (n > 0.0 and math.isfinite(n)):
@@ -146,27 +179,40 @@ def support_after(
     ``in_contact``: (left, right) flags before this reading. Returns the new
     support, the new flags, and whether this reading is a touchdown.
     """
-    was_left, was_right = in_contact
-    # Written out for the 1 kHz estimator (a generator costs more than this).
-    contact = (
-        f_left > off_n if was_left else f_left > on_n,
-        f_right > off_n if was_right else f_right > on_n,
-    )
-    k = 0 if support == "l" else 1
+    k, left, right, touchdown = support_kernel(
+        0 if support == "l" else 1, bool(in_contact[0]), bool(in_contact[1]), float(f_left), float(f_right),
+        float(on_n), float(off_n), bool(swung[0]), bool(swung[1]))
+    return ("l", "r")[k], (left, right), touchdown
+
+
+@kernel
+def support_kernel(k, was_left, was_right, f_left, f_right, on_n, off_n, swung_left, swung_right):
+    """:func:`support_after` with the support as 0 (left) or 1 (right),
+    compiled: (support, left in contact, right in contact, touchdown)."""
+    left = f_left > off_n if was_left else f_left > on_n
+    right = f_right > off_n if was_right else f_right > on_n
+    contact = (left, right)
+    was = (was_left, was_right)
     other = 1 - k
     # A landing counts only while the support foot stands: a reading with
     # neither foot down (the force sensors before the first physics step, or
     # a jump) is no step.
-    touchdown = contact[other] and not in_contact[other] and in_contact[k] and swung[other]
+    touchdown = contact[other] and not was[other] and was[k] and (swung_right if other == 1 else swung_left)
     if touchdown or (contact[other] and not contact[k]):
-        support = "r" if support == "l" else "l"
-    return support, contact, touchdown
+        k = other
+    return k, left, right, touchdown
 
 
 def quaternion_rotation(wxyz) -> tuple[float, ...]:
     """R (nine floats, row-major) of the quaternion (w, x, y, z), normalized
     first (an IMU reading is unit only up to rounding and noise). A zero or
     non-finite quaternion gives NaNs."""
+    return quaternion_rotation_kernel(floats(wxyz))
+
+
+@kernel
+def quaternion_rotation_kernel(wxyz):
+    """:func:`quaternion_rotation` of a 4-tuple, compiled."""
     w, x, y, z = wxyz
     n2 = w * w + x * x + y * y + z * z
     s = 2.0 / n2 if n2 > 0.0 else math.nan  # 2/|q|² normalizes all the products at once
@@ -180,92 +226,9 @@ def quaternion_rotation(wxyz) -> tuple[float, ...]:
     )
 
 
-@dataclasses.dataclass(frozen=True)
-class LegFloats:
-    """Closed-form forward kinematics of a leg, on plain floats.
-
-    The leg's joints turn, torso to sole, about z, x, y, y, y, x (hip yaw,
-    hip roll, hip pitch, knee, ankle pitch, ankle roll), each about ± that
-    axis of its frame; the hip roll and pitch axes pass through the hip yaw
-    origin and the ankle roll axis through the ankle pitch origin. The three
-    pitch axes are then parallel, so the sole pose is
-
-        R_TS = R_TH · Ry(θ2 + θ3 + θ4) Rx(θ5),  R_TH = Rz(θ0) Rx(θ1),
-        p_TS = p_TH + R_TH · (Ry(θ2) p_K + Ry(θ2 + θ3) p_A + Ry(θ2 + θ3 + θ4) Rx(θ5) p_S),
-
-    with θi = ± qi (axis signs), p_TH the hip origin in T (m), p_K, p_A the
-    knee and ankle origins in the frame of the joint before them, p_S the
-    sole in the ankle roll frame. It gives :meth:`AxisChain.forward_floats`
-    (to rounding) in about a third of the time, for the 1 kHz estimator.
-    """
-
-    sign: tuple[float, ...]
-    p_TH: tuple[float, float, float]
-    p_K: tuple[float, float, float]
-    p_A: tuple[float, float, float]
-    p_S: tuple[float, float, float]
-
-    AXES = (2, 0, 1, 1, 1, 0)
-
-    @classmethod
-    def of(cls, chain: AxisChain) -> "LegFloats":
-        """Raises ValueError when ``chain`` is not laid out as above."""
-        o = chain.offsets
-        if tuple(map(int, chain.axis)) != cls.AXES or any(any(o[i]) for i in (1, 2, 5)):
-            raise ValueError(
-                f"leg chain with axes {chain.axis} and offsets {o} is not a yaw-roll-pitch hip, "
-                "pitch knee and pitch-roll ankle"
-            )
-        point = lambda a: tuple(map(float, a))  # noqa: E731
-        return cls(tuple(map(float, chain.axis_sign)), point(o[0]), point(o[3]), point(o[4]), point(chain.p_tip))
-
-    def forward(self, q) -> tuple[tuple[float, ...], tuple[float, float, float]]:
-        """R_TS (nine floats, row-major) and p_TS (m) for the six leg
-        angles ``q`` (rad, torso to sole)."""
-        g0, g1, g2, g3, g4, g5 = self.sign
-        t0, t1, t2 = g0 * q[0], g1 * q[1], g2 * q[2]
-        t23 = t2 + g3 * q[3]
-        t234 = t23 + g4 * q[4]
-        t5 = g5 * q[5]
-        sin, cos = math.sin, math.cos
-        s0, c0, s1, c1, s5, c5 = sin(t0), cos(t0), sin(t1), cos(t1), sin(t5), cos(t5)
-        s2, c2, s23, c23 = sin(t2), cos(t2), sin(t23), cos(t23)
-        s234, c234 = sin(t234), cos(t234)
-        # R_HS = Ry(θ2 + θ3 + θ4) Rx(θ5) in the hip frame H (its entry h10 is 0).
-        h00, h01, h02 = c234, s234 * s5, s234 * c5
-        h11, h12 = c5, -s5
-        h20, h21, h22 = -s234, c234 * s5, c234 * c5
-        kx, ky, kz = self.p_K
-        ax, ay, az = self.p_A
-        x, y, z = self.p_S
-        px = c2 * kx + s2 * kz + c23 * ax + s23 * az + h00 * x + h01 * y + h02 * z
-        py = ky + ay + h11 * y + h12 * z
-        pz = c2 * kz - s2 * kx + c23 * az - s23 * ax + h20 * x + h21 * y + h22 * z
-        # R_TH = Rz(θ0) Rx(θ1) (its entry r20 is 0).
-        r00, r01, r02 = c0, -s0 * c1, s0 * s1
-        r10, r11, r12 = s0, c0 * c1, -c0 * s1
-        r21, r22 = s1, c1
-        hx, hy, hz = self.p_TH
-        return (
-            r00 * h00 + r02 * h20, r00 * h01 + r01 * h11 + r02 * h21, r00 * h02 + r01 * h12 + r02 * h22,
-            r10 * h00 + r12 * h20, r10 * h01 + r11 * h11 + r12 * h21, r10 * h02 + r11 * h12 + r12 * h22,
-            r22 * h20, r21 * h11 + r22 * h21, r21 * h12 + r22 * h22,
-        ), (
-            hx + r00 * px + r01 * py + r02 * pz,
-            hy + r10 * px + r11 * py + r12 * pz,
-            hz + r21 * py + r22 * pz,
-        )
-
-
-@functools.cache
-def leg_floats(side: str) -> LegFloats:
-    """:class:`LegFloats` of the ``side`` leg (torso to ``{side}_sole``)."""
-    return LegFloats.of(leg_axis_chain(side))
-
-
 def sole_in_torso_scalar(side: str, leg_angles) -> tuple[tuple[float, ...], tuple[float, float, float]]:
     """:func:`sole_in_torso` on plain floats: R_TS (nine) and p_TS (three)."""
-    return leg_floats(side).forward(leg_angles)
+    return leg_axis_chain(side).forward_floats(leg_angles)
 
 
 def torso_position_noise(encoder_sigma: float, leg_angles, side: str = "l") -> float:
@@ -300,7 +263,7 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
     and heading (the paper's footprint on the level ground, on the
     estimated floor), which keeps its height from walking randomly.
 
-    The rules, in order:
+    The rules (:func:`place_feet_kernel`), in order:
 
     1. A foot that lifts is no longer fixed; a foot that lands starts a new
        average (count 0).
@@ -317,45 +280,92 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
     Returns (p_WT, poses, fixed, sums, counts, anchor), new lists and the
     anchor's index; the inputs are not modified.
     """
-    poses = [list(p) for p in poses]
-    fixed = list(fixed)
-    sums = [list(s) for s in sums]
-    counts = list(counts)
-    for j in (0, 1):
-        if was_contact[j] and not contact[j]:
-            fixed[j] = False
-        elif contact[j] and not was_contact[j]:
-            fixed[j] = False
-            sums[j] = [0.0] * 12
+    soles_R = np.array([list(soles[0][0]), list(soles[1][0])], dtype=float)
+    soles_p = np.array([list(soles[0][1]), list(soles[1][1])], dtype=float)
+    poses_a = np.array([list(poses[0]), list(poses[1])], dtype=float)
+    fixed_a = np.array([1.0 if f else 0.0 for f in fixed])
+    sums_a = np.array([list(sums[0]), list(sums[1])], dtype=float)
+    counts_a = np.array(list(counts), dtype=float)
+    plane = floats(floor) if floor is not None else (0.0, 0.0, 1.0, 0.0)
+    p_WT, anchor = place_feet_kernel(
+        floats(R_WT), soles_R, soles_p, bool(was_contact[0]), bool(was_contact[1]), bool(contact[0]),
+        bool(contact[1]), int(support), poses_a, fixed_a, sums_a, counts_a, plane, floor is not None,
+    )
+    return (p_WT, [poses_a[0].tolist(), poses_a[1].tolist()], [bool(f) for f in fixed_a],
+            [sums_a[0].tolist(), sums_a[1].tolist()], counts_a.tolist(), anchor)
+
+
+@kernel
+def place_feet_kernel(R_WT, soles_R, soles_p, was_left, was_right, left, right, support, poses, fixed, sums,
+                      counts, floor, has_floor):
+    """:func:`place_feet` on arrays, compiled: soles_R (2, 9), soles_p
+    (2, 3); poses (2, 12), fixed (2,) (1.0 or 0.0), sums (2, 12) and counts
+    (2,) updated in place; floor a 4-tuple used when ``has_floor``. Returns
+    (p_WT, anchor)."""
+    was = (was_left, was_right)
+    contact = (left, right)
+    for j in range(2):
+        if was[j] and not contact[j]:
+            fixed[j] = 0.0
+        elif contact[j] and not was[j]:
+            fixed[j] = 0.0
+            sums[j, :] = 0.0
             counts[j] = 0.0
-    for j in (0, 1):
+    for j in range(2):
         o = 1 - j
-        if contact[j] and not fixed[j] and not (fixed[o] and contact[o]):
+        if contact[j] and fixed[j] == 0.0 and not (fixed[o] != 0.0 and contact[o]):
             if counts[j] >= 1.0:
-                R, p = _landed(mean_pose(sums[j], counts[j]), floor)
-                poses[j] = [*R, *p]
-            fixed[j] = True
+                _landed_into(sums[j], counts[j], floor, has_floor, poses[j])
+            fixed[j] = 1.0
     other = 1 - support
-    if fixed[support]:
+    if fixed[support] != 0.0:
         anchor = support
-    elif fixed[other] and contact[other]:
+    elif fixed[other] != 0.0 and contact[other]:
         anchor = other
     else:
         anchor = support
-    p_WT = torso_from_sole(R_WT, poses[anchor][9:12], soles[anchor][1])
+    pa = soles_p[anchor]
+    p_WT = torso_from_sole_kernel(R_WT, (poses[anchor, 9], poses[anchor, 10], poses[anchor, 11]),
+                                  (pa[0], pa[1], pa[2]))
     j = 1 - anchor
-    if not (contact[j] and fixed[j]):
-        R_WS, p_WS = sole_in_world(R_WT, p_WT, *soles[j])
+    if not (contact[j] and fixed[j] != 0.0):
+        r, pj = soles_R[j], soles_p[j]
+        R_WS, p_WS = sole_in_world_kernel(R_WT, p_WT, (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]),
+                                          (pj[0], pj[1], pj[2]))
         if contact[j]:
-            sums[j] = [a + b for a, b in zip(sums[j], (*R_WS, *p_WS))]
+            for i in range(9):
+                sums[j, i] += R_WS[i]
+            for i in range(3):
+                sums[j, 9 + i] += p_WS[i]
             counts[j] += 1.0
-            R_WS, p_WS = _landed(mean_pose(sums[j], counts[j]), floor)
-        poses[j] = [*R_WS, *p_WS]
-    return p_WT, poses, fixed, sums, counts, anchor
+            _landed_into(sums[j], counts[j], floor, has_floor, poses[j])
+        else:
+            for i in range(9):
+                poses[j, i] = R_WS[i]
+            for i in range(3):
+                poses[j, 9 + i] = p_WS[i]
+    return p_WT, anchor
 
 
-def _landed(pose, floor):
-    """A standing foot's mean pose, laid onto ``floor`` if there is one."""
-    if floor is None:
-        return pose
-    return lay_on_plane(floor, *pose)
+@kernel
+def _landed_into(total, count, floor, has_floor, pose):
+    """A standing foot's mean pose into ``pose`` (12), laid onto ``floor``
+    if there is one."""
+    R, p = mean_pose_kernel(total, count)
+    if has_floor:
+        R, p = lay_on_plane_kernel(floor, R, p)
+    for i in range(9):
+        pose[i] = R[i]
+    for i in range(3):
+        pose[9 + i] = p[i]
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    eye = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    sole = (eye, (0.0, 0.09, -0.6))
+    place_feet(eye, (sole, sole), (True, True), (True, True), 0, ([*eye, 0.0, 0.09, 0.0],) * 2, (True, True),
+               ([0.0] * 12,) * 2, (0.0, 0.0), (0.0, 0.0, 1.0, 0.0))
+    support_after("l", (True, True), 300.0, 300.0, 150.0, 25.0)
+    quaternion_rotation((1.0, 0.0, 0.0, 0.0))
+    orthonormalized(eye)

@@ -30,10 +30,16 @@ MIN_NORMAL_Z = 0.5
 
 def ground_plane_of_sole(R_WS, p_WS) -> tuple[float, float, float, float]:
     """The plane through a flat sole at X_WS: n = R_WS e_z, d = n · p_WS."""
-    n0, n1, n2 = R_WS[2], R_WS[5], R_WS[8]
+    return plane_of_sole(float(R_WS[2]), float(R_WS[5]), float(R_WS[8]), float(p_WS[0]), float(p_WS[1]),
+                         float(p_WS[2]))
+
+
+@kernel
+def plane_of_sole(n0, n1, n2, x, y, z):
+    """:func:`ground_plane_of_sole` from R_WS's third column and p_WS, compiled."""
     norm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
     n0, n1, n2 = n0 / norm, n1 / norm, n2 / norm
-    return (n0, n1, n2, n0 * p_WS[0] + n1 * p_WS[1] + n2 * p_WS[2])
+    return (n0, n1, n2, n0 * x + n1 * y + n2 * z)
 
 
 def mean_plane(total, count: float) -> tuple[float, float, float, float]:
@@ -42,7 +48,14 @@ def mean_plane(total, count: float) -> tuple[float, float, float, float]:
     normals are close, as the same floor seen over many ticks)."""
     if not count >= 1.0:
         raise ValueError(f"a mean needs at least one plane, got {count!r}")
-    n0, n1, n2, d = (v / count for v in total)
+    t = tuple(map(float, total))
+    return mean_plane_kernel(t[0], t[1], t[2], t[3], float(count))
+
+
+@kernel
+def mean_plane_kernel(s0, s1, s2, s3, count):
+    """:func:`mean_plane` of the sum (s0, s1, s2, s3), compiled (count >= 1)."""
+    n0, n1, n2, d = s0 / count, s1 / count, s2 / count, s3 / count
     norm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
     return (n0 / norm, n1 / norm, n2 / norm, d / norm)
 
@@ -50,10 +63,16 @@ def mean_plane(total, count: float) -> tuple[float, float, float, float]:
 def level_within(plane, angle_rad: float) -> tuple[float, float, float, float]:
     """``plane`` itself, or the level plane at its height under the origin
     if its normal is within ``angle_rad`` of vertical."""
+    return level_within_kernel(tuple(map(float, plane)), float(angle_rad))
+
+
+@kernel
+def level_within_kernel(plane, angle_rad):
+    """:func:`level_within` of a 4-tuple, compiled."""
     n0, n1, n2, d = plane
     if math.acos(max(-1.0, min(1.0, n2))) <= angle_rad:
         return (0.0, 0.0, 1.0, d / n2)
-    return tuple(plane)
+    return plane
 
 
 def check_ground_plane(plane) -> tuple[float, float, float, float]:
@@ -127,19 +146,29 @@ def lay_on_plane(plane, R_WF, p_WF):
     """A sole pose (R_WF nine floats, p_WF m) laid flat onto ``plane``: its
     z axis the plane's normal n, its x axis its own projected onto the plane
     (the heading kept), its origin moved along world z onto the plane (x, y
-    kept). A pose already flat on the plane is returned as it is."""
-    n0, n1, n2, _ = plane
+    kept). A pose already flat on the plane is returned as it is. Raises
+    ValueError for a sole whose x axis is the normal."""
+    return lay_on_plane_kernel(tuple(map(float, plane)), tuple(map(float, R_WF)), tuple(map(float, p_WF)))
+
+
+@kernel
+def lay_on_plane_kernel(plane, R_WF, p_WF):
+    """:func:`lay_on_plane` on float tuples, compiled."""
+    n0, n1, n2, d = plane
     x0, x1, x2 = R_WF[0], R_WF[3], R_WF[6]
-    d = x0 * n0 + x1 * n1 + x2 * n2
-    x0, x1, x2 = x0 - d * n0, x1 - d * n1, x2 - d * n2
+    dot = x0 * n0 + x1 * n1 + x2 * n2
+    x0, x1, x2 = x0 - dot * n0, x1 - dot * n1, x2 - dot * n2
     m = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
     if not m > 1e-9:
         raise ValueError("a sole standing on its toe or heel cannot be laid onto the floor")
     x0, x1, x2 = x0 / m, x1 / m, x2 / m
     y0, y1, y2 = n1 * x2 - n2 * x1, n2 * x0 - n0 * x2, n0 * x1 - n1 * x0
-    return (x0, y0, n0, x1, y1, n1, x2, y2, n2), (p_WF[0], p_WF[1], ground_height(plane, p_WF[0], p_WF[1]))
+    return (x0, y0, n0, x1, y1, n1, x2, y2, n2), (p_WF[0], p_WF[1], plane_height(n0, n1, n2, d, p_WF[0], p_WF[1]))
 
 
 def warm_up() -> None:
     """Compile (or load) this module's kernels."""
     foot_on_ground(LEVEL_GROUND, 0.0, 0.0, 0.0, 0.0)
+    eye = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    lay_on_plane(LEVEL_GROUND, eye, (0.0, 0.0, 0.0))
+    level_within(mean_plane(ground_plane_of_sole(eye, (0.0, 0.0, 0.0)), 1.0), 0.01)

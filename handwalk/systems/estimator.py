@@ -3,8 +3,9 @@
 It reads only sensors: the leg encoders, the IMU (orientation, gyro and
 accelerometer) and the foot normal forces. The math is in :mod:`handwalk.kinematics.attitude`
 (the attitude filter) and :mod:`handwalk.kinematics.dead_reckoning` (the
-support foot, the sole poses, the torso position); every value that changes
-lives in the Context's discrete state.
+support foot, the sole poses, the torso position), ordered into one
+compiled tick by :mod:`handwalk.kinematics.dead_reckoning_tick`; every value
+that changes lives in the Context's discrete state.
 
 The torso position that the chain gives carries the encoders' white noise
 (a tenth of a millimetre at datasheet levels), which a controller that
@@ -24,20 +25,12 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from handwalk.constants import CONTROL_PERIOD_S, GRAVITY
-from handwalk.kinematics.attitude import attitude_gain_at, attitude_step, quaternion_normalized
-from handwalk.kinematics.ground import ground_plane_of_sole, lay_on_plane, level_within, mean_plane
-from handwalk.kinematics.dead_reckoning import (
-    footprint_of_pose,
-    level_sole_pose,
-    place_feet,
-    quaternion_rotation,
-    sole_in_torso_scalar,
-    sole_in_world,
-    support_after,
-)
+from handwalk.constants import CONTROL_PERIOD_S
+from handwalk.kinematics.chain import leg_axis_chain
+from handwalk.kinematics.dead_reckoning import footprint_of_pose, level_sole_pose
+from handwalk.kinematics.dead_reckoning_tick import IMU_NOT_A_QUATERNION, EstimatorLayout, estimator_tick
+from handwalk.kinematics.ground import ground_plane_of_sole
 from handwalk.model import robot as robot_model
-from handwalk.walking.filters import alpha_beta_step
 
 #: A foot touches down above this normal force (N) and lifts off below the
 #: second; the gap keeps a foot sharing the load from flickering, and the
@@ -105,7 +98,6 @@ class DeadReckoningEstimator(LeafSystem):
         super().__init__()
         self.set_name("estimator")
         n = robot_model.NUM_JOINTS
-        self._leg_l, self._leg_r = (robot_model.as_slice(robot_model.LEG[side]) for side in CODE_SIDE)
         if initial_support not in SIDE_CODE:
             raise ValueError(f"initial_support must be 'l' or 'r', got {initial_support!r}")
         if not 0.0 < liftoff_force_n < touchdown_force_n:
@@ -127,6 +119,8 @@ class DeadReckoningEstimator(LeafSystem):
         self._alpha, self._beta = alpha, beta
         # Ticks of the start-up gain 1/k, after which K holds (the count stops).
         self._start_ticks = math.ceil(1.0 / self._gain) + 1
+        self._layout = estimator_layout()
+        self._no_accel = np.zeros(3)
         self._q = self.DeclareVectorInputPort("joint_positions", n)
         self._imu = self.DeclareVectorInputPort("imu_orientation", 4)
         self._gyro = self.DeclareVectorInputPort("imu_angular_velocity", 3)
@@ -177,126 +171,35 @@ class DeadReckoningEstimator(LeafSystem):
         return [*left, *right]
 
     def _update(self, context, discrete_state):
-        """One 1 ms update on plain floats (numpy costs more per call than
-        the arithmetic on 3-vectors), the state updated in place."""
-        q = self._q.Eval(context).tolist()
-        q_imu = self._imu.Eval(context).tolist()
-        w = self._gyro.Eval(context).tolist()
-        f_left, f_right = self._forces.Eval(context).tolist()
-
-        # 1. The attitude: the first tick takes the IMU as it is, the next
-        #    ones the start-up gain 1/k until it falls to K.
-        attitude_value = discrete_state.get_mutable_value(self._attitude)
-        gyro_value = discrete_state.get_mutable_value(self._last_gyro)
-        ticks_value = discrete_state.get_mutable_value(self._ticks)
-        tick = int(ticks_value[0]) + 1
-        if tick > 1:
-            attitude = attitude_step(
-                attitude_value.tolist(), gyro_value.tolist(), w, q_imu,
-                attitude_gain_at(tick, self._gain), CONTROL_PERIOD_S,
-            )
-        else:
-            attitude = quaternion_normalized(q_imu)
-        if tick <= self._start_ticks:
-            ticks_value[0] = tick
-        attitude_value[:] = attitude
-        gyro_value[:] = w
-        R_WT = quaternion_rotation(attitude)
-
-        # 2. Contacts and the support foot.
-        support_value = discrete_state.get_mutable_value(self._support)
-        contact_value = discrete_state.get_mutable_value(self._contact)
-        old = int(support_value[0])
-        left, right = contact_value.tolist()
-        was = (left > 0.5, right > 0.5)
-        t = context.get_time()
-        lifted_value = discrete_state.get_mutable_value(self._lifted_at)
-        lifted = lifted_value.tolist()
-        swung = (t - lifted[0] >= self._min_swing, t - lifted[1] >= self._min_swing)
-        support, contact, touchdown = support_after(
-            CODE_SIDE[old], was, f_left, f_right, self._on, self._off, swung
+        """One 1 ms update: the inputs and the Context's state arrays handed
+        to the compiled :func:`~handwalk.kinematics.dead_reckoning_tick.estimator_tick`,
+        which updates the state in place."""
+        state = discrete_state.get_mutable_value
+        has_accel = self._accel.HasValue(context)
+        L = self._layout
+        q_imu = self._imu.Eval(context)
+        code = estimator_tick(
+            context.get_time(), self._q.Eval(context), q_imu, self._gyro.Eval(context), self._forces.Eval(context),
+            self._accel.Eval(context) if has_accel else self._no_accel, has_accel,
+            state(self._pose), state(self._velocity), state(self._support), state(self._sole_poses),
+            state(self._footprints), state(self._contact), state(self._fixed), state(self._sums), state(self._counts),
+            state(self._touchdowns), state(self._ground), state(self._ground_sum), state(self._ground_count),
+            state(self._ground_both_stood), state(self._lifted_at), state(self._attitude), state(self._last_gyro),
+            state(self._ticks),
+            self._on, self._off, self._min_swing, self._gain, self._start_ticks, self._alpha, self._beta,
+            CONTROL_PERIOD_S, LEVEL_FLOOR_RAD, L.leg_cols, L.axis, L.sign, L.offsets, L.tip,
         )
-        if contact != was:
-            contact_value[:] = contact
-            lifted_value[:] = [t if w_ and not c else x for w_, c, x in zip(was, contact, lifted)]
-        if touchdown:
-            discrete_state.get_mutable_value(self._touchdowns)[0] += 1.0
-        k = CODE_SIDE.index(support)
-        support_value[0] = SIDE_CODE[support]
+        if code == IMU_NOT_A_QUATERNION:
+            raise ValueError(f"not a quaternion of finite, non-zero norm: {tuple(q_imu.tolist())!r}")
 
-        # 3. Sole poses and the torso position.
-        soles = (sole_in_torso_scalar("l", q[self._leg_l]), sole_in_torso_scalar("r", q[self._leg_r]))
-        poses_value = discrete_state.get_mutable_value(self._sole_poses)
-        fixed_value = discrete_state.get_mutable_value(self._fixed)
-        sums_value = discrete_state.get_mutable_value(self._sums)
-        counts_value = discrete_state.get_mutable_value(self._counts)
-        flat = poses_value.tolist()
-        sums = sums_value.tolist()
-        p_WT, poses, fixed, sums, counts, anchor = place_feet(
-            R_WT, soles, was, contact, k, (flat[0:12], flat[12:24]),
-            [f > 0.5 for f in fixed_value.tolist()], (sums[0:12], sums[12:24]), counts_value.tolist(),
-            floor=discrete_state.get_mutable_value(self._ground).tolist(),
-        )
-        flat = [*poses[0], *poses[1]]
-        poses_value[:] = flat
-        fixed_value[:] = [1.0 if f else 0.0 for f in fixed]
-        sums_value[:] = [*sums[0], *sums[1]]
-        counts_value[:] = counts
-        discrete_state.get_mutable_value(self._footprints)[:] = self._footprints_of(flat)
-        # 4. The ground plane: the mean over the first stance (until a foot
-        #    first lifts) of the plane through the anchor sole, its normal
-        #    from this tick's attitude and leg chain; then held.
-        #    Meanwhile the standing feet are laid onto it: only their x, y,
-        #    heading and the anchor's height are given at the start, their
-        #    tilt is learnt. The robot starts standing on both feet, but
-        #    before the plant's first step the forces read zero and in the
-        #    first ticks a foot may read less than the touchdown load: until
-        #    both feet have read it, the first tick (neither foot loaded yet,
-        #    the soles where they were placed) gives a provisional plane, a
-        #    tick with a foot unloaded neither learns nor holds, and the mean
-        #    starts afresh on the first tick on both. Waiting for both
-        #    instead, a foot that the compensator lifts off a slope it does
-        #    not know yet never loads.
-        ground_count = discrete_state.get_mutable_value(self._ground_count)
-        if ground_count[0] >= 0.0:
-            both_stood = discrete_state.get_mutable_value(self._ground_both_stood)
-            # The start: the first tick, the feet where they were placed.
-            starting = not any(contact) and both_stood[0] == 0.0 and ground_count[0] == 0.0
-            sums = discrete_state.get_mutable_value(self._ground_sum)
-            if all(contact) and both_stood[0] == 0.0:
-                # The first tick on both feet: the start's planes served
-                # until now, the mean is of standing samples only.
-                both_stood[0] = 1.0
-                sums[:] = [0.0, 0.0, 0.0, 0.0]
-                ground_count[0] = 0.0
-            if all(contact) or starting:
-                R_WS = sole_in_world(R_WT, p_WT, *soles[anchor])[0]
-                sums[:] = [a + b for a, b in zip(sums.tolist(), ground_plane_of_sole(R_WS, poses[anchor][9:12]))]
-                ground_count[0] += 1.0
-                ground = level_within(mean_plane(sums.tolist(), ground_count[0]), LEVEL_FLOOR_RAD)
-                discrete_state.get_mutable_value(self._ground)[:] = ground
-                # The provisional plane steers the compensator's feet; only
-                # the standing mean places the soles.
-                if not starting:
-                    for j in (0, 1):
-                        R_j, p_j = lay_on_plane(ground, poses[j][:9], poses[j][9:12])
-                        poses_value[12 * j : 12 * j + 12] = (*R_j, *p_j)
-                    discrete_state.get_mutable_value(self._footprints)[:] = self._footprints_of(
-                        poses_value.tolist())
-            elif any(contact) and both_stood[0] > 0.0:
-                ground_count[0] = -1.0  # a step began: held from now on
-        # 5. The torso position's tracker.
-        pose_value = discrete_state.get_mutable_value(self._pose)
-        velocity_value = discrete_state.get_mutable_value(self._velocity)
-        a_WT = None
-        if self._accel.HasValue(context):
-            # a_WT = R_WT f_I + g: the specific force in world, gravity added back.
-            f0, f1, f2 = self._accel.Eval(context).tolist()
-            a_WT = (R_WT[0] * f0 + R_WT[1] * f1 + R_WT[2] * f2,
-                    R_WT[3] * f0 + R_WT[4] * f1 + R_WT[5] * f2,
-                    R_WT[6] * f0 + R_WT[7] * f1 + R_WT[8] * f2 - GRAVITY)
-        p_tracked, v_tracked = alpha_beta_step(
-            pose_value[9:12].tolist(), velocity_value.tolist(), p_WT, CONTROL_PERIOD_S, self._alpha, self._beta,
-            a_WT)
-        pose_value[:] = (*R_WT, *p_tracked)
-        velocity_value[:] = v_tracked
+
+def estimator_layout() -> EstimatorLayout:
+    """The estimator tick's constant arrays (:class:`EstimatorLayout`)."""
+    chains = [leg_axis_chain(side) for side in CODE_SIDE]
+    return EstimatorLayout(
+        leg_cols=np.array([robot_model.LEG[side] for side in CODE_SIDE], dtype=np.int64),
+        axis=np.stack([c.axis for c in chains]),
+        sign=np.stack([c.axis_sign for c in chains]),
+        offsets=np.stack([c.offsets for c in chains]),
+        tip=np.stack([c.p_tip for c in chains]),
+    )

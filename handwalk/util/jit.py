@@ -38,6 +38,9 @@ KERNEL_MODULES = (
     "handwalk.kinematics.leg_ik",
     "handwalk.kinematics.ground",
     "handwalk.walking.balance",
+    "handwalk.kinematics.attitude",
+    "handwalk.kinematics.dead_reckoning",
+    "handwalk.walking.filters",
     "handwalk.walking.tridiagonal",
     "handwalk.walking.zmp",
 )

@@ -53,6 +53,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from handwalk.util.jit import kernel
+
 
 def low_pass_gain(time_constant_s: float, dt: float) -> float:
     """a = h / (τ + h) (τ = ``time_constant_s`` >= 0, h = ``dt`` > 0, s); τ = 0
@@ -100,21 +104,32 @@ def alpha_beta_gains(measurement_sigma: float, acceleration_sigma: float, dt: fl
 
 def alpha_beta_step(position, velocity, measured, dt: float, alpha: float, beta: float,
                     acceleration=None) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """One tick of the alpha-beta tracker per axis (tuples of floats): the
+    """One tick of the alpha-beta tracker per axis (sequences of floats): the
     new (position, velocity) after the measurement ``measured``, predicted
-    with the measured ``acceleration`` over the tick if given (else none)."""
-    new_position, new_velocity = [], []
+    with the measured ``acceleration`` over the tick if given (else none)
+    (:func:`alpha_beta_kernel`)."""
+    x = np.array(position, dtype=float)
+    v = np.array(velocity, dtype=float)
+    a = np.zeros_like(x) if acceleration is None else np.asarray(acceleration, dtype=float)
+    alpha_beta_kernel(x, v, np.asarray(measured, dtype=float), a, float(dt), float(alpha), float(beta))
+    return tuple(x.tolist()), tuple(v.tolist())
+
+
+@kernel
+def alpha_beta_kernel(x, v, measured, acceleration, dt, alpha, beta):
+    """:func:`alpha_beta_step` in place on the arrays ``x`` and ``v``, compiled."""
     k_v = beta / dt
     half_dt2 = 0.5 * dt * dt
-    if acceleration is None:
-        acceleration = (0.0,) * len(position)
-    for x, v, z, a in zip(position, velocity, measured, acceleration):
-        predicted = x + dt * v + half_dt2 * a
-        v = v + dt * a
-        residual = z - predicted
-        new_position.append(predicted + alpha * residual)
-        new_velocity.append(v + k_v * residual)
-    return tuple(new_position), tuple(new_velocity)
+    for i in range(x.shape[0]):
+        predicted = x[i] + dt * v[i] + half_dt2 * acceleration[i]
+        residual = measured[i] - predicted
+        x[i] = predicted + alpha * residual
+        v[i] = v[i] + dt * acceleration[i] + k_v * residual
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    alpha_beta_step((0.0,), (0.0,), (0.0,), 0.001, 0.5, 0.1)
 
 
 def tare_accumulate(total, count: float, residual) -> tuple[tuple[float, ...], float, tuple[float, ...]]:
