@@ -307,3 +307,23 @@ def tick_layout() -> TickLayout:
         arm_upper=np.stack([m.upper for m in models]),
         arm_velocity=np.stack([m.velocity for m in models]),
     )
+
+
+def warm_up() -> None:
+    """Compile (or load) the tick's kernel: one tick of a standing compensator."""
+    from pydrake.common.value import Value as _Value
+
+    from handwalk.scenarios.posture import initial_posture, standing_reference
+    from handwalk.systems.hand_pose_vector import pack_pose
+    from handwalk.walking.reference import ConstantBalanceReference
+
+    posture = initial_posture()
+    system = BalanceCompensator(CompensatorSettings(), initial_joints=posture.joints)
+    context = system.CreateDefaultContext()
+    ref = standing_reference(posture)
+    X = posture.X_WT
+    system.GetInputPort("reference").FixValue(context, _Value[object](ConstantBalanceReference(ref)))
+    system.GetInputPort("desired_hand_poses").FixValue(context, posture.hand_poses)
+    system.GetInputPort("torso_pose").FixValue(context, pack_pose(X.rotation().matrix(), X.translation()))
+    system.GetInputPort("measured_zmp").FixValue(context, ref[REF.zmp])
+    system.EvalUniquePeriodicDiscreteUpdate(context)

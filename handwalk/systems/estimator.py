@@ -203,3 +203,20 @@ def estimator_layout() -> EstimatorLayout:
         offsets=np.stack([c.offsets for c in chains]),
         tip=np.stack([c.p_tip for c in chains]),
     )
+
+
+def warm_up() -> None:
+    """Compile (or load) the tick's kernel: one tick of a standing estimator."""
+    from handwalk.scenarios.posture import initial_posture
+    from handwalk.systems.hand_pose_vector import pack_pose
+
+    posture = initial_posture()
+    X = posture.X_WT
+    system = DeadReckoningEstimator(posture.footprints, pack_pose(X.rotation().matrix(), X.translation()))
+    context = system.CreateDefaultContext()
+    system.GetInputPort("joint_positions").FixValue(context, posture.joints)
+    system.GetInputPort("imu_orientation").FixValue(context, [1.0, 0.0, 0.0, 0.0])
+    system.GetInputPort("imu_angular_velocity").FixValue(context, np.zeros(3))
+    system.GetInputPort("foot_forces").FixValue(context, [300.0, 300.0])
+    system.GetInputPort("imu_linear_acceleration").FixValue(context, [0.0, 0.0, 9.81])
+    system.EvalUniquePeriodicDiscreteUpdate(context)

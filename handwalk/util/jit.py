@@ -7,25 +7,57 @@ disk, and ``nogil=True`` so that a sweep's threads run kernels side by side.
 Floating point stays IEEE (no ``fastmath``): a compiled kernel computes what
 its source says, operation by operation.
 
-The cache. numba writes it beside each module, in ``__pycache__``; where
-that is not writable (a system-wide install), in the user's cache folder
-(``~/.cache/numba`` or ``$NUMBA_CACHE_DIR``). ``python -m handwalk.util.jit``
-compiles every kernel ahead of time, which a fresh clone's first run would
-otherwise do on first use; :func:`compile_all` reports how long it took.
+The cache. numba checks a cached kernel against its own source file only,
+not against the kernels it calls in other modules: a kernel edited in one
+module would leave stale machine code in every cached caller. So the cache
+lives in a folder named by a digest of every source file that defines a
+kernel, ``~/.cache/handwalk/kernels-<digest>`` (``$XDG_CACHE_HOME`` is
+honoured, ``$NUMBA_CACHE_DIR`` overrides it all): any change to a kernel
+compiles them all afresh, once. ``python -m handwalk.util.jit`` compiles every
+kernel ahead of time, which a fresh install's first run would otherwise do
+on first use; :func:`compile_all` reports how long it took.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib
 import os
 import time
+from pathlib import Path
 
 # numba colours its error messages through colorama, which then writes a
 # terminal reset at exit: output that handwalk's --quiet must not have.
 os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")
 
 import numba  # noqa: E402
+
+#: What marks a kernel in a handwalk source file.
+KERNEL_MARK = "@kernel\n"
+
+
+def kernel_sources_digest() -> str:
+    """A digest of every handwalk source file that defines a kernel, and of
+    the numba version."""
+    root = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256(numba.__version__.encode())
+    for path in sorted(root.rglob("*.py")):
+        text = path.read_bytes()
+        if KERNEL_MARK.encode() in text:
+            digest.update(path.relative_to(root).as_posix().encode() + b"\0" + text)
+    return digest.hexdigest()[:16]
+
+
+def kernel_cache_dir() -> Path:
+    """Where the compiled kernels are cached (see the module docstring)."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"])
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "handwalk" / f"kernels-{kernel_sources_digest()}"
+
+
+numba.config.CACHE_DIR = str(kernel_cache_dir())
 
 #: The decorator of every compiled kernel.
 kernel = functools.partial(numba.njit, cache=True, nogil=True)
@@ -43,6 +75,8 @@ KERNEL_MODULES = (
     "handwalk.walking.filters",
     "handwalk.walking.tridiagonal",
     "handwalk.walking.zmp",
+    "handwalk.systems.compensator",
+    "handwalk.systems.estimator",
 )
 
 
@@ -56,4 +90,4 @@ def compile_all() -> float:
 
 
 if __name__ == "__main__":
-    print(f"handwalk kernels ready in {compile_all():.1f} s")
+    print(f"handwalk kernels ready in {compile_all():.1f} s ({kernel_cache_dir()})")
