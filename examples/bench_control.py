@@ -169,6 +169,7 @@ def bench_estimator(ticks: int) -> list[float]:
     fix = {
         "joint_positions": posture.joints,
         "imu_orientation": X.rotation().ToQuaternion().wxyz(),
+        "imu_angular_velocity": np.zeros(3),
         "foot_forces": [280.0, 280.0],
     }
     return _time_update(est, est._update, fix, ticks)

@@ -71,6 +71,7 @@ def _cmd_run(args) -> int:
     from handwalk import terminal
     from handwalk.scenarios.run import run_scenario  # heavy: after the input is checked
 
+    ready_kernels(args.quiet or args.json)
     with terminal.stop_on_interrupt() as should_stop, \
             terminal.SimulationProgress(terminal.shows_progress(args.quiet or args.json)) as bar:
         result = run_scenario(scenario, out, record=not args.no_recording,
@@ -102,6 +103,7 @@ def _cmd_bench(args) -> int:
     from handwalk import terminal
     from handwalk.scenarios.run import PROGRESS_FACTORY
 
+    ready_kernels(args.quiet)
     with terminal.SimulationProgress(terminal.shows_progress(args.quiet)) as bar:
         token = PROGRESS_FACTORY.set(bar.factory())
         try:
@@ -161,6 +163,7 @@ def _cmd_live(args) -> int:
     from handwalk import terminal
     from handwalk.scenarios.live import run_live
 
+    ready_kernels(args.quiet or args.json)
     try:
         meshcat = Meshcat(MeshcatParams(host=args.host, port=args.port))
     except RuntimeError as exc:
@@ -182,6 +185,7 @@ def _cmd_sweep(args) -> int:
     spec = load_sweep(resolve_sweep(args.sweep))
     expand(spec)  # every variant validated before the output folder or a cluster
     _check_output_folder(Path(args.out))
+    ready_kernels(False)  # here, once, rather than in every worker at the same time
     outcome = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
                         retry_failed=args.retry_failed)
     failed = sum(r["status"] == "failed" for r in outcome.records.values())
@@ -263,6 +267,16 @@ def _parser() -> argparse.ArgumentParser:
     for add in SUBCOMMANDS:
         add(sub)
     return p
+
+
+def ready_kernels(quiet: bool) -> None:
+    """Compile handwalk's kernels now if this install has not yet, saying so
+    unless ``quiet``: once per install, it takes about a minute."""
+    from handwalk.util import jit
+
+    if not quiet and not jit.kernels_cached():
+        print("handwalk: compiling the numeric kernels, once per install (about a minute)", file=sys.stderr)
+    jit.compile_all()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -45,9 +45,12 @@ def test_every_readme_yaml_block_is_one_of_the_checked_examples():
 
 
 def test_ci_runs_the_readmes_install_and_test_commands():
+    """The README's test command installs, compiles the kernels (outside the
+    tests' time) and runs the tests, and CI runs the same three steps."""
     ci = (ROOT / ".ci" / "run").read_text()
-    assert "pip install -e '.[test]' && python -m pytest -q" in README
+    assert "pip install -e '.[test]' && python -m handwalk.util.jit && python -m pytest -q" in README
     assert "pip install" in ci and "-e '.[test]'" in ci
+    assert re.search(r"^python3? -m handwalk\.util\.jit$", ci, re.M)
     assert re.search(r"^python3? -m pytest -q$", ci, re.M)
 
 

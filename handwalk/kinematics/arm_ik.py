@@ -102,7 +102,7 @@ from handwalk.kinematics import chain
 from handwalk.kinematics.chain import axis_chain_frames
 from handwalk.kinematics.rotations import log_so3_rowmajor
 from handwalk.model import spec
-from handwalk.util.jit import kernel
+from handwalk.util.jit import c_array, kernel
 
 __all__ = [
     "TASK_LENGTH",
@@ -654,8 +654,18 @@ def solve_arm_ik(
             f"expected R_TH (3, 3), p_TH (3,), q_start (7,), got {R_TH.shape}, {p_TH.shape}, "
             f"{q_start.shape} (use solve_arm_ik_batch for batches)"
         )
-    batch = solve_arm_ik_batch(side, R_TH, p_TH, q_start, params)
-    return batch.sample(())
+    if not np.isfinite(q_start).all():
+        raise ValueError("q_start must be finite")
+    q = q_start.copy()
+    if not (np.isfinite(R_TH).all() and np.isfinite(p_TH).all()):
+        return ArmIkSolution(q, IkStatus.NON_FINITE_TARGET, False, math.inf, math.inf, 0, False,
+                             bool(_at_limit(m, q)), 0.0, side)
+    status, converged, pos_err, rot_err, iterations, w, _, _ = _solve(
+        *_kernel_model(m), c_array(R_TH.ravel()), c_array(p_TH), q, _parameter_vector(params),
+        np.zeros(LINEARIZATION_SIZE), False,
+    )
+    return ArmIkSolution(q, _IK_STATUS[status], converged, pos_err, rot_err, iterations, status == IkStatus.SINGULAR,
+                         bool(_at_limit(m, q)), w, side)
 
 
 def _at_limit(m: _ArmModel, q: np.ndarray):
@@ -692,8 +702,8 @@ def solve_arm_ik_batch(
         ) from None
     if not np.isfinite(q_start).all():
         raise ValueError("q_start must be finite")
-    Rd = np.ascontiguousarray(np.broadcast_to(R_TH, batch + (3, 3)).reshape(-1, 9))
-    pd = np.ascontiguousarray(np.broadcast_to(p_TH, batch + (3,)).reshape(-1, 3))
+    Rd = c_array(np.broadcast_to(R_TH, batch + (3, 3)).reshape(-1, 9))
+    pd = c_array(np.broadcast_to(p_TH, batch + (3,)).reshape(-1, 3))
     q = np.broadcast_to(q_start, batch + (7,)).reshape(-1, 7).copy()
     n = q.shape[0]
     status = np.empty(n, dtype=np.int64)
@@ -823,8 +833,8 @@ def _command(mode, m, solve_ok, q_solution, q_prev, q_meas, v_meas, dt, previous
     sequences of seven floats: (q, v, status, engaged) (:func:`_command_kernel`)."""
     q, v = np.empty(7), np.empty(7)
     status, engaged = _command_kernel(
-        mode is EmergencyMode.LIMP, solve_ok, np.asarray(q_solution, dtype=float), np.asarray(q_prev, dtype=float),
-        np.asarray(q_meas, dtype=float), np.asarray(v_meas, dtype=float), m.velocity, dt, int(previous_status), q, v,
+        mode is EmergencyMode.LIMP, solve_ok, c_array(q_solution), c_array(q_prev), c_array(q_meas), c_array(v_meas),
+        m.velocity, dt, int(previous_status), q, v,
     )
     return q.tolist(), v.tolist(), _ARM_STATUS[status], engaged
 
@@ -985,7 +995,7 @@ def arm_commands_tick(
         q, v = np.empty(7), np.empty(7)
         status, engaged, ik_status, stored, solves = _arm_tick(
             *_kernel_model(m), m.velocity, r.mode is EmergencyMode.LIMP, Rd, pd, q_prev,
-            np.asarray(r.q_measured, dtype=float), np.asarray(r.v_measured, dtype=float), int(r.previous_status),
+            c_array(r.q_measured), c_array(r.v_measured), int(r.previous_status),
             lin, tracked, _parameter_vector(params), _parameter_vector(_recovery_params(params)), dt, q, v,
         )
         carried = lin.tolist() if stored or poisoned else r.linearization

@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from handwalk.model import spec
-from handwalk.util.jit import kernel
+from handwalk.util.jit import c_array, kernel
 
 __all__ = ["LegIkSolution", "solve_leg_ik", "solve_leg_ik_scalar", "hip_centre"]
 
@@ -151,8 +151,8 @@ def solve_leg_ik(side: str, R_TF: np.ndarray, p_TF: np.ndarray) -> LegIkSolution
         batch = np.broadcast_shapes(R_TF.shape[:-2], p_TF.shape[:-1])
     except ValueError:
         raise ValueError(f"batch shapes of R_TF {R_TF.shape} and p_TF {p_TF.shape} do not broadcast") from None
-    R = np.ascontiguousarray(np.broadcast_to(R_TF, batch + (3, 3)).reshape(-1, 9))
-    p = np.ascontiguousarray(np.broadcast_to(p_TF, batch + (3,)).reshape(-1, 3))
+    R = c_array(np.broadcast_to(R_TF, batch + (3, 3)).reshape(-1, 9))
+    p = c_array(np.broadcast_to(p_TF, batch + (3,)).reshape(-1, 3))
     q = np.empty((R.shape[0], 6))
     reachable = np.empty(R.shape[0], dtype=bool)
     _legs_many(y_hip, R, p, q, reachable)

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from handwalk.util.jit import kernel
+from handwalk.util.jit import c_array, kernel
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -110,7 +110,7 @@ def log_so3(R: np.ndarray) -> np.ndarray:
     R = np.asarray(R, dtype=float)
     if R.shape[-2:] != (3, 3):
         raise ValueError(f"expected rotations (..., 3, 3), got {R.shape}")
-    flat = np.ascontiguousarray(R.reshape(-1, 9))
+    flat = c_array(R.reshape(-1, 9))
     w = np.empty((flat.shape[0], 3))
     _log_so3_many(flat, w)
     return w.reshape(R.shape[:-2] + (3,))

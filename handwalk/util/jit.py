@@ -32,6 +32,7 @@ from pathlib import Path
 os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")
 
 import numba  # noqa: E402
+import numpy as np  # noqa: E402
 
 #: What marks a kernel in a handwalk source file.
 KERNEL_MARK = "@kernel\n"
@@ -78,6 +79,19 @@ KERNEL_MODULES = (
     "handwalk.systems.compensator",
     "handwalk.systems.estimator",
 )
+
+
+def c_array(values, dtype=float) -> np.ndarray:
+    """``values`` as a C-contiguous, writable array of ``dtype`` (copied only
+    if need be): a kernel is compiled once per argument type, and numba's
+    array types tell contiguity and read-only apart."""
+    a = np.ascontiguousarray(values, dtype=dtype)
+    return a if a.flags.writeable else a.copy()
+
+
+def kernels_cached() -> bool:
+    """Whether this install's kernels have been compiled (some are cached)."""
+    return any(kernel_cache_dir().rglob("*.nbi"))
 
 
 def compile_all() -> float:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from handwalk.util.jit import kernel
+from handwalk.util.jit import c_array, kernel
 
 
 def solve_tridiagonal(lower, diag, upper, rhs) -> np.ndarray:
@@ -54,8 +54,8 @@ def solve_tridiagonal(lower, diag, upper, rhs) -> np.ndarray:
         )
     if n == 0:
         return rhs.copy()
-    x = np.ascontiguousarray(rhs.reshape(n, -1), dtype=float).copy()
-    if not _thomas(lower, diag, upper, x):
+    x = np.array(rhs.reshape(n, -1), dtype=float, order="C")
+    if not _thomas(c_array(lower), c_array(diag), c_array(upper), x):
         raise ZeroDivisionError("zero pivot in the tridiagonal solve")
     return x[:, 0] if rhs.ndim == 1 else x
 

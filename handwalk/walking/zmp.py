@@ -45,7 +45,7 @@ import numpy as np
 
 from handwalk.constants import GRAVITY
 from handwalk.kinematics.chain import Tree, robot_tree
-from handwalk.util.jit import kernel
+from handwalk.util.jit import c_array, kernel
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,7 +180,7 @@ class WholeBody:
         R[0] = np.moveaxis(np.asarray(R_WT, dtype=float), 0, -1)
         p[0] = np.asarray(p_WT, dtype=float).T
         _body_poses(self._parent, self._joint_col, self._axis, self._offset, self._prismatic,
-                    np.ascontiguousarray(joints.T), R, p)
+                    c_array(joints.T), R, p)
         return R, p
 
     def body_of_link(self, link: str) -> tuple[int, np.ndarray, np.ndarray]:
@@ -217,8 +217,8 @@ class WholeBody:
         if not dt > 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
         M = self.total_mass
-        R = np.ascontiguousarray(R, dtype=float)
-        p = np.ascontiguousarray(p, dtype=float)
+        R = c_array(R)
+        p = c_array(p)
         com = np.empty((3, N))
         H = np.empty((3, N - 1))
         _momenta(self.mass, self._com, self._I, R, p, dt, com, H)
