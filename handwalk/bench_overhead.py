@@ -32,7 +32,6 @@ the plant's step (its wall time per 1 ms step alone).
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import math
 import time
 from collections import defaultdict
@@ -130,12 +129,9 @@ def shipped_scenarios_without_cameras() -> list[str]:
 
 
 def _has_cameras(scenario) -> bool:
-    for f in dataclasses.fields(scenario):
-        if "camera" in f.name or "vision" in f.name:
-            value = getattr(scenario, f.name)
-            if value and getattr(value, "enabled", True):
-                return True
-    return False
+    """Whether the scenario renders the head cameras: a reaching scenario
+    (stereo visual feedback) does, no other."""
+    return scenario.reaching is not None
 
 
 def build_plant_alone(scenario, posture):

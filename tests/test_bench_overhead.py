@@ -106,8 +106,11 @@ def test_timed_callbacks_wraps_what_is_declared_inside_and_restores_leaf_system(
 
 
 def test_every_shipped_scenario_without_cameras_is_benched():
+    """Every shipped scenario but the two reaching ones, whose visual servo
+    renders the head cameras."""
     names = shipped_scenarios_without_cameras()
-    assert {"stand", "fixed_hand", "walk_forward"} <= set(names)
+    assert {"stand", "fixed_hand", "walk_forward", "chair_push", "guided_walk", "pivot_turn"} <= set(names)
+    assert not {"reaching", "reaching_slip"} & set(names)
 
 
 def test_the_report_states_each_ratio_its_two_times_and_every_part_of_the_breakdown():

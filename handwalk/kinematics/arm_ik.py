@@ -102,7 +102,7 @@ from handwalk.kinematics import chain
 from handwalk.kinematics.chain import axis_chain_frames
 from handwalk.kinematics.rotations import log_so3_rowmajor
 from handwalk.model import spec
-from handwalk.util.jit import c_array, kernel
+from handwalk.util.jit import all_finite, c_array, kernel
 
 __all__ = [
     "TASK_LENGTH",
@@ -558,12 +558,7 @@ def _solve_many(axis, sign, offsets, p_tip, lower, upper, Rd, pd, q, prm,
     target keeps its q, with status NON_FINITE_TARGET and infinite errors."""
     lin = np.zeros(LINEARIZATION_SIZE)
     for s in range(q.shape[0]):
-        finite = True
-        for j in range(9):
-            finite = finite and math.isfinite(Rd[s, j])
-        for j in range(3):
-            finite = finite and math.isfinite(pd[s, j])
-        if not finite:
+        if not (all_finite(Rd[s]) and all_finite(pd[s])):
             status[s], converged[s], iterations[s], w[s] = 3, False, 0, 0.0
             pos_err[s] = rot_err[s] = math.inf
             continue
@@ -609,18 +604,6 @@ def _solve_one(m: _ArmModel, side: str, Rd, pd, q, params: ArmIkParams, lin=None
     )
     return _Solve(qa.tolist(), _IK_STATUS[status], converged, pos_err, rot_err, iterations,
                   status == IkStatus.SINGULAR, w, lin_a.tolist() if stored else lin, solves)
-
-
-def _target_floats(R_TH, p_TH) -> tuple[list[float], list[float]] | None:
-    """R_TH (nine floats, row-major) and p_TH (three) as lists, or None if
-    any entry is not finite."""
-    Rd = list(R_TH)
-    pd = list(p_TH)
-    if len(Rd) != 9 or len(pd) != 3:
-        raise ValueError(f"expected nine rotation and three position entries, got {len(Rd)} and {len(pd)}")
-    if not all(map(math.isfinite, Rd + pd)):
-        return None
-    return Rd, pd
 
 
 def solve_arm_ik(
@@ -849,9 +832,7 @@ def _command_kernel(limp, solve_ok, q_solution, q_prev, q_meas, v_meas, velocity
             v[j] = min(max((q_solution[j] - q_prev[j]) / dt, -velocity[j]), velocity[j])
         return 0, False  # ArmStatus.OK
     engaged = previous_status == 0
-    measured = True
-    for j in range(7):
-        measured = measured and math.isfinite(q_meas[j]) and math.isfinite(v_meas[j])
+    measured = all_finite(q_meas) and all_finite(v_meas)
     for j in range(7):
         if limp and measured:
             q[j], v[j] = q_meas[j], v_meas[j]
@@ -869,17 +850,9 @@ def _arm_tick(axis, sign, offsets, p_tip, lower, upper, velocity, limp, Rd, pd, 
     entry that is not finite is reset to none first), then the command
     rule. Returns (ArmStatus code, emergency began, IkStatus code, J#
     stored, linear solves)."""
-    if tracked:
-        total = 0.0
-        for j in range(lin.shape[0]):
-            total += lin[j]
-        if not math.isfinite(total):  # a finite sum has no NaN or infinity in it
-            lin[:] = 0.0
-    finite = True
-    for j in range(9):
-        finite = finite and math.isfinite(Rd[j])
-    for j in range(3):
-        finite = finite and math.isfinite(pd[j])
+    if tracked and not all_finite(lin):
+        lin[:] = 0.0
+    finite = all_finite(Rd) and all_finite(pd)
     solution = q_prev.copy()
     ik_status, stored, solves = 3, False, 0  # IkStatus.NON_FINITE_TARGET
     if finite:

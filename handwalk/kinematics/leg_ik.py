@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from handwalk.model import spec
-from handwalk.util.jit import c_array, kernel
+from handwalk.util.jit import all_finite, c_array, kernel
 
 __all__ = ["LegIkSolution", "solve_leg_ik", "solve_leg_ik_scalar", "hip_centre"]
 
@@ -120,12 +120,7 @@ def _legs_many(y_hip, R, p, q, reachable):
     (n, 6) and ``reachable``; a row with a non-finite target gets q = 0,
     not reachable."""
     for s in range(R.shape[0]):
-        finite = True
-        for j in range(9):
-            finite = finite and math.isfinite(R[s, j])
-        for j in range(3):
-            finite = finite and math.isfinite(p[s, j])
-        if finite:
+        if all_finite(R[s]) and all_finite(p[s]):
             reachable[s] = _leg_angles(y_hip, R[s], p[s], q[s]) <= 1.0
         else:
             q[s, :] = 0.0

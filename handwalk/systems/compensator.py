@@ -61,7 +61,7 @@ from handwalk.model import robot as robot_model
 from handwalk.model.spec import SIDES
 from handwalk.systems.gravity_feedforward import feedforward_gains
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT, POSE_SIZE
-from handwalk.walking.balance import BALANCE_STATE_SIZE, CAPTURE_ERROR, BalanceGains
+from handwalk.walking.balance import BALANCE_STATE_SIZE, BalanceGains
 from handwalk.walking.compensator_tick import (
     EMERGENCIES_L,
     EMERGENCIES_R,
@@ -195,16 +195,15 @@ class BalanceCompensator(LeafSystem):
         self._arm_lin = self.DeclareDiscreteState(2 * LINEARIZATION_SIZE)
         # The arms' low-passed velocity feed-forward (left arm, then right).
         self._arm_v = self.DeclareDiscreteState(14)
+        # The balance state's capture-point error, held for its own output.
+        self._capture = self.DeclareDiscreteState(2)
         self._v_gain = low_pass_gain(settings.velocity_filter_s, CONTROL_PERIOD_S)
 
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._tick)
         self.DeclareStateOutputPort("desired_state", self._cmd)
         self.DeclareStateOutputPort("torso_offset", self._offset)
         self.DeclareStateOutputPort("balance_state", self._balance)
-        self.DeclareVectorOutputPort(
-            "capture_point_error", 2, self._calc_capture_error,
-            prerequisites_of_calc={self.discrete_state_ticket(self._balance)},
-        )
+        self.DeclareStateOutputPort("capture_point_error", self._capture)
         self.DeclareStateOutputPort("counters", self._counters)
         self.DeclareStateOutputPort("feedforward_gains", self._ff_gains)
         self._tick_timer = None
@@ -219,9 +218,6 @@ class BalanceCompensator(LeafSystem):
         """Times every tick into ``timer`` (``add_us(duration)``, e.g. a
         :class:`~handwalk.systems.tick_timer.TickHistogram`); None detaches."""
         self._tick_timer = timer
-
-    def _calc_capture_error(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._balance).get_value()[CAPTURE_ERROR])
 
     # -- the tick -----------------------------------------------------------
     def _tick(self, context, discrete_state):
@@ -254,7 +250,8 @@ class BalanceCompensator(LeafSystem):
             self._ground.Eval(context) if self._ground.HasValue(context) else self._level,
             q_meas, v_meas,
             state(self._hand_target), counters, state(self._primed), state(self._cmd), state(self._offset),
-            state(self._balance), state(self._arm_lin), state(self._arm_v), state(self._ff_gains),
+            state(self._balance), state(self._capture), state(self._arm_lin), state(self._arm_v),
+            state(self._ff_gains),
             s.feedback, self._gains, self._limp, self._hands_T, self._use_hands_T, self._prm, self._prm_recovery,
             self._v_gain, CONTROL_PERIOD_S,
             L.ref_index, L.leg_cols, L.arm_cols, L.hand_slots, L.hip_y,

@@ -23,6 +23,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib
+import math
 import os
 import time
 from pathlib import Path
@@ -63,8 +64,18 @@ numba.config.CACHE_DIR = str(kernel_cache_dir())
 #: The decorator of every compiled kernel.
 kernel = functools.partial(numba.njit, cache=True, nogil=True)
 
+@kernel
+def all_finite(a):
+    """Whether every entry of the array ``a`` is finite."""
+    for x in a.flat:
+        if not math.isfinite(x):
+            return False
+    return True
+
+
 #: The modules that define kernels, compiled by :func:`compile_all`.
 KERNEL_MODULES = (
+    "handwalk.util.jit",
     "handwalk.kinematics.rotations",
     "handwalk.kinematics.chain",
     "handwalk.kinematics.arm_ik",
@@ -92,6 +103,11 @@ def c_array(values, dtype=float) -> np.ndarray:
 def kernels_cached() -> bool:
     """Whether this install's kernels have been compiled (some are cached)."""
     return any(kernel_cache_dir().rglob("*.nbi"))
+
+
+def warm_up() -> None:
+    """Compile (or load) this module's kernels."""
+    all_finite(np.zeros(1))
 
 
 def compile_all() -> float:

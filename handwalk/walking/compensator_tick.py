@@ -33,8 +33,8 @@ from handwalk.kinematics.arm_ik import _arm_tick
 from handwalk.kinematics.ground import foot_on_plane, plane_height
 from handwalk.kinematics.leg_ik import _leg_angles
 from handwalk.kinematics.rotations import is_rotation_rowmajor
-from handwalk.util.jit import kernel
-from handwalk.walking.balance import balance_kernel
+from handwalk.util.jit import all_finite, kernel
+from handwalk.walking.balance import CAPTURE_ERROR, balance_kernel
 
 #: What :func:`compensator_tick` did with the hand command (its first result).
 HANDS_HELD, HANDS_TAKEN, HANDS_REJECTED, FIRST_HANDS_INVALID = range(4)
@@ -42,6 +42,8 @@ HANDS_HELD, HANDS_TAKEN, HANDS_REJECTED, FIRST_HANDS_INVALID = range(4)
 REJECTED, EMERGENCIES_L, EMERGENCIES_R, STATUS_L, STATUS_R = range(5)
 #: ArmStatus codes (handwalk.kinematics.arm_ik.ArmStatus).
 _OK, _LIMP = 0, 2
+#: Where the balance state holds the capture-point error.
+_CAPTURE = CAPTURE_ERROR.start
 #: Tolerance of the hand command's rotation check.
 ROTATION_TOLERANCE = 1e-6
 
@@ -83,7 +85,7 @@ def _in_torso(R_WT, p_WT, hands, start, R_TH, p_TH):
 
 @kernel
 def compensator_tick(ref, hands_in, torso, zmp, ground, q_meas, v_meas,
-                     hand_target, counters, primed, cmd, offset, balance, arm_lin, arm_v, ff_gains,
+                     hand_target, counters, primed, cmd, offset, balance, capture, arm_lin, arm_v, ff_gains,
                      feedback, gains, limp, hands_T, use_hands_T, prm, prm_recovery, v_gain, dt,
                      ref_index, leg_cols, arm_cols, hand_slots, hip_y,
                      arm_axis, arm_sign, arm_offsets, arm_tip, arm_lower, arm_upper, arm_velocity):
@@ -92,7 +94,8 @@ def compensator_tick(ref, hands_in, torso, zmp, ground, q_meas, v_meas,
     ground plane (4), the encoders (30 each; zeros when no arm is LIMP).
     State, updated in place: the last valid hand command, the counters,
     primed (1), the desired joint state [q_d; v_d] (60), the torso offset
-    (2), the balance law's state, both arms' J# (2 × 50), their filtered
+    (2), the balance law's state and its capture-point error (2, held apart
+    for its output), both arms' J# (2 × 50), their filtered
     velocity feed-forward (14) and the gravity feed-forward gains (30).
 
     Returns (what happened to the hand command, the left arm's emergency
@@ -113,9 +116,7 @@ def compensator_tick(ref, hands_in, torso, zmp, ground, q_meas, v_meas,
     if same:
         hands_code = HANDS_HELD
     else:
-        valid = True
-        for j in range(hands_in.shape[0]):
-            valid = valid and math.isfinite(hands_in[j])
+        valid = all_finite(hands_in)
         for k in range(2):
             valid = valid and is_rotation_rowmajor(hands_in[hand_slots[k]:hand_slots[k] + 9], ROTATION_TOLERANCE)
         if valid:
@@ -134,6 +135,7 @@ def compensator_tick(ref, hands_in, torso, zmp, ground, q_meas, v_meas,
         ox, oy = balance_kernel(balance, torso[9] - ref[t0], torso[10] - ref[t0 + 1], zmp[0] - ref[z0],
                                 zmp[1] - ref[z0 + 1], torso[2], torso[5], ref[t0 + 2], dt, gains, not was_primed)
         offset[0], offset[1] = ox, oy
+    capture[0], capture[1] = balance[_CAPTURE], balance[_CAPTURE + 1]
     ox, oy = offset[0], offset[1]
 
     # 3. Legs: feet at their world reference, torso at reference + offset.
@@ -164,14 +166,9 @@ def compensator_tick(ref, hands_in, torso, zmp, ground, q_meas, v_meas,
                 R_TF[6 + j] = R_WF[6 + j]
             dx, dy, dz = p_WF[0] - x_T, p_WF[1] - y_T, p_WF[2] - z_T
         p_TF[0], p_TF[1], p_TF[2] = c_T * dx + s_T * dy, c_T * dy - s_T * dx, dz
-        finite = True
-        for j in range(9):
-            finite = finite and math.isfinite(R_TF[j])
-        for j in range(3):
-            finite = finite and math.isfinite(p_TF[j])
         # An over-stretched leg comes back straight and aimed at the target,
         # which is safe to command; a non-finite one does not.
-        if finite:
+        if all_finite(R_TF) and all_finite(p_TF):
             _leg_angles(hip_y[k], R_TF, p_TF, leg)
             for j in range(6):
                 q[leg_cols[k, j]] = leg[j]
