@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -743,7 +742,6 @@ def test_an_emergency_tick_only_probes_with_a_bounded_cost_and_jump():
     costs that many linear solves (not max_iterations), and the emergency
     clears only for a target those steps reach, so the recovery jump is at
     most recovery_iterations · max_step per joint."""
-    from handwalk.kinematics import arm_ik
 
     side = "r"
     params = ArmIkParams()

@@ -34,8 +34,6 @@ tick calls, with a Python adapter that takes any sequence.
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
 
 import numpy as np
