@@ -941,9 +941,9 @@ def arm_commands_tick(
     recovery_iterations`` during an emergency
     (:attr:`ArmIkParams.recovery_iterations`). With one, the first step may
     reuse its J# (see the module docstring), and the angles differ from those
-    by the chord step's residual, micrometres at the hand. It takes and returns
-    plain floats and builds no result dataclasses, whose conversions and
-    checks cost as much as the solve itself at 1 kHz.
+    by the chord step's residual, micrometres at the hand. Each arm is one
+    call of the compiled :func:`_arm_tick`, the same that the compensator's
+    tick runs.
     """
     if not dt > 0.0:
         raise ValueError(f"dt must be positive, got {dt!r}")

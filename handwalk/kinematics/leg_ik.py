@@ -19,8 +19,9 @@ Branches: knee ≥ 0 (knee forward); ankle roll and hip roll in [−π/2, π/2],
 which contain their joint ranges. Joint limits are not applied.
 
 One compiled kernel (:func:`_leg_angles`) solves every sample: of a batch
-(:func:`solve_leg_ik`, any leading batch shape) or of the 1 kHz compensator
-(:func:`solve_leg_ik_scalar`, plain floats in and out).
+(:func:`solve_leg_ik`, any leading batch shape), of one sample as plain
+floats (:func:`solve_leg_ik_scalar`), or of the 1 kHz compensator's compiled
+tick.
 """
 
 from __future__ import annotations
@@ -155,8 +156,7 @@ def solve_leg_ik(side: str, R_TF: np.ndarray, p_TF: np.ndarray) -> LegIkSolution
 
 
 def solve_leg_ik_scalar(side: str, R_TF, p_TF) -> tuple[tuple[float, ...], bool] | None:
-    """:func:`solve_leg_ik` of one sample as plain floats, for the 1 kHz
-    compensator.
+    """:func:`solve_leg_ik` of one sample as plain floats.
 
     R_TF: nine floats, the sole orientation in the torso frame T, row-major.
     p_TF: three floats, the sole position in T (m).
