@@ -45,7 +45,7 @@ from pydrake.planning import ZmpPlanner
 from pydrake.trajectories import PiecewisePolynomial
 
 from handwalk.kinematics import arm_reach
-from handwalk.kinematics.arm_ik import TASK_LENGTH, ArmIkParams, solve_arm_ik_batch
+from handwalk.kinematics.arm_ik import ArmIkParams, solve_arm_ik_batch
 from handwalk.kinematics.chain import rpy_matrix
 from handwalk.kinematics.leg_ik import solve_leg_ik
 from handwalk.kinematics.rotations import rot_z
@@ -513,27 +513,12 @@ def _zmp_errors(e: np.ndarray) -> tuple[float, float]:
     return float(d.max()), float(np.sqrt((d * d).mean()))
 
 
-class ArmStep:
-    """One damped least-squares step of Eq. 7 for one arm, over every sample,
-    from the body poses that the ZMP pass has already computed.
-
-    In a correction the torso moves by x^e while the hand must stay put, so
-    the arm must undo the shift. With the poses of the joint bodies at hand,
-    the world-frame Jacobian is just the joint axes and their lever arms to
-    the TCP, and a step costs a batched 6×6 solve: much cheaper than a fresh
-    IK solve, and exact to second order in the (millimetre) shift. The
-    null-space term of Eq. 7 is left out here (k = 0): it matters for the
-    limit avoidance of the initial solve, which is :func:`arm_ik` proper, and
-    a few millimetres of torso motion do not move a joint towards its limit.
-    This is a helper of the generator, not a second arm IK.
-    """
+class HandOnBodies:
+    """One hand's tool centre point from the body poses that the ZMP pass
+    has already computed (time last)."""
 
     def __init__(self, side: str, wb=None):
         wb = wb or whole_body()
-        self.side = side
-        found = [wb.body_of_joint(int(c)) for c in robot.ARM[side]]
-        self.joint_bodies = [b for b, _ in found]
-        self.joint_axes = [a for _, a in found]
         frame = spec.FRAME_BY_NAME[f"{side}_hand_tcp"]
         b, R_BL, p_BL = wb.body_of_link(frame.link)
         self.tip = b
@@ -548,42 +533,36 @@ class ArmStep:
         R_H = np.einsum("ijn,jk->ikn", Rb, self.R_BH)
         return R_H, p_H
 
-    def step(self, R, p, R_target, p_target, shift) -> tuple[np.ndarray, np.ndarray]:
-        """Joint change ``(N, 7)`` that brings the TCP to its world target
-        (R_target ``(N, 3, 3)``, p_target ``(N, 3)``) after the whole arm has
-        been translated by ``shift (N, 3)`` with the torso; and the position
-        error ``(N,)`` (m) before the step."""
-        R_H, p_H = self.pose(R, p)
-        N = p_H.shape[1]
-        e_p = p_target.T - p_H - shift.T  # (3, N)
-        # Rotation error: vee of the antisymmetric part of R* R_Hᵀ is sin θ u,
-        # ½ Σ_j r_j × r*_j over the columns; θ/sin θ by its series (θ small).
-        Rt = np.moveaxis(R_target, 0, -1)
-        e_r = np.zeros((3, N))
-        for j in range(3):
-            a, b = R_H[:, j], Rt[:, j]
-            e_r += 0.5 * np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-        s2 = (e_r * e_r).sum(axis=0)
-        e_r *= 1.0 + s2 / 6.0
-        inv_l = 1.0 / TASK_LENGTH
-        J = np.empty((N, 6, 7))
-        for j, (b, ax) in enumerate(zip(self.joint_bodies, self.joint_axes)):
-            w = R[b][:, ax]  # (3, N) joint axis in world
-            r = p_H - p[b]
-            J[:, 0, j], J[:, 1, j], J[:, 2, j] = w
-            J[:, 3, j] = (w[1] * r[2] - w[2] * r[1]) * inv_l
-            J[:, 4, j] = (w[2] * r[0] - w[0] * r[2]) * inv_l
-            J[:, 5, j] = (w[0] * r[1] - w[1] * r[0]) * inv_l
-        dx = np.concatenate([e_r, e_p * inv_l]).T  # (N, 6)
-        A = J @ np.swapaxes(J, 1, 2)
-        A += 1e-10 * np.eye(6)
-        dq = np.einsum("nji,nj->ni", J, np.linalg.solve(A, dx[..., None])[..., 0])
-        return dq, np.sqrt((e_p * e_p).sum(axis=0))
+
+@functools.cache
+def _hands_on_bodies() -> tuple[HandOnBodies, HandOnBodies]:
+    return HandOnBodies("l"), HandOnBodies("r")
 
 
 @functools.cache
-def _arm_steps() -> tuple[ArmStep, ArmStep]:
-    return ArmStep("l"), ArmStep("r")
+def _correction_step(arm_params: ArmIkParams) -> ArmIkParams:
+    """The arm IK for a correction's step: one iteration, undamped, without
+    the null-space push and not clamped to the joint limits. In a correction
+    the torso moves by x^e (mm) while the hands must stay put; the step that
+    undoes the shift must be exact, or the arms' residual motion feeds the
+    next ZMP pass. The push and the damping matter for the initial solve's
+    limit avoidance and singularity. A clamp would leave a hand that the
+    initial solve put at the edge of reach (a still hand behind a walking
+    torso) off its target in the ZMP model, which then misses the desired
+    ZMP by centimetres; the arm commands themselves come from the
+    compensator's clamped IK."""
+    return dataclasses.replace(arm_params, max_iterations=1, null_space_gain=0.0, max_damping=0.0, clamp_to_limits=False)
+
+
+def _arms_step(p_WT: np.ndarray, targets: Targets, q: np.ndarray, arm_params: ArmIkParams) -> None:
+    """One Eq. 7 step of each arm (the arm IK kernel, :func:`_correction_step`)
+    into ``q`` (in place), towards its hand target from the torso at ``p_WT``."""
+    one_step = _correction_step(arm_params)
+    R_WT = rot_z(targets.yaw_T)
+    for k, s in enumerate(SIDES):
+        p_TH = np.einsum("nji,nj->ni", R_WT, targets.p_WH[k] - p_WT)
+        R_TH = np.einsum("nji,njk->nik", R_WT, targets.R_WH[k])
+        q[:, robot.ARM[s]] = solve_arm_ik_batch(s, R_TH, p_TH, q[:, robot.ARM[s]], one_step).q
 
 
 def _solve_legs(p_WT: np.ndarray, targets: Targets, q: np.ndarray) -> None:
@@ -611,7 +590,7 @@ def iterate_zmp(
 
     Each pass computes the multibody ZMP; unless done, it solves Eq. 5/6 for
     x^e, shifts the torso, re-solves the legs in closed form and takes an
-    Eq. 7 step on each arm (:class:`ArmStep`).
+    Eq. 7 step on each arm (:func:`_arms_step`).
 
     With ``hold_initial_velocity`` (online regeneration) part of the error
     cannot be corrected: the start mode (:func:`tridiagonal.start_mode`), the
@@ -634,7 +613,7 @@ def iterate_zmp(
     position error (m) of the returned trajectory.
     """
     wb = whole_body()
-    arms = _arm_steps()
+    hands = _hands_on_bodies()
     dt = params.dt
     R_WT = rot_z(targets.yaw_T)
     n_max = params.max_iterations if max_iterations is None else max_iterations
@@ -666,15 +645,12 @@ def iterate_zmp(
         if xe is None:
             xe = solve_zmp_correction(res.eq5_coefficient, e, dt, rest_at_end=True)
         p_WT[:, :2] += xe
-        shift = np.column_stack([xe, np.zeros(xe.shape[0])])
-        for k, s in enumerate(SIDES):
-            dq, _ = arms[k].step(Rb, pb, targets.R_WH[k], targets.p_WH[k], shift)
-            q[:, robot.ARM[s]] += dq
+        _arms_step(p_WT, targets, q, params.arm_ik)
         _solve_legs(p_WT, targets, q)
     _, k_best, p_WT, q, res, Rb, pb = best
     hand_error = 0.0
     for k in range(2):
-        _, p_H = arms[k].pose(Rb, pb)
+        _, p_H = hands[k].pose(Rb, pb)
         hand_error = max(hand_error, float(np.abs(p_H.T - targets.p_WH[k]).max()))
     return p_WT, q, res, errs_max, errs_rms, errs_fix, k_best, hand_error
 
