@@ -723,17 +723,19 @@ def test_after_a_reused_first_step_every_step_linearizes_afresh():
     stale = _tick(side, q_lin, R0.ravel().tolist(), p0.tolist(), [0.0] * LINEARIZATION_SIZE, params).linearization
     q_start = q_lin + 0.009
     target = p0 + [0.02, -0.01, 0.01]
-    s = arm_ik._solve_one(
-        arm_ik._arm_model(side), side, R0.ravel().tolist(), target.tolist(), q_start.tolist(), params, stale
+    q, lin = q_start.copy(), np.array(stale)
+    status, _, _, _, iterations, _, stored, solves = arm_ik._solve(
+        *arm_ik._kernel_model(arm_ik._arm_model(side)), R0.ravel().copy(), target, q,
+        arm_ik._parameter_vector(params), lin, True,
     )
-    assert s.iterations >= 2 and s.linear_solves == s.iterations - 1
-    assert s.linearization is stale
+    assert iterations >= 2 and solves == iterations - 1
+    assert not stored and lin.tolist() == list(stale)  # the stale J# reused, not replaced
     exact = solve_arm_ik(side, R0, target, q_start, params)
-    assert s.status == IkStatus.CONVERGED and exact.ok
-    R, p = chain.arm_chain(side).forward(np.array(s.q))
+    assert status == IkStatus.CONVERGED and exact.ok
+    R, p = chain.arm_chain(side).forward(q)
     assert np.linalg.norm(p - target) < params.position_tolerance
     assert _rotation_error(R, R0) < params.rotation_tolerance
-    np.testing.assert_allclose(s.q, exact.q, atol=1e-3)
+    np.testing.assert_allclose(q, exact.q, atol=1e-3)
 
 
 def test_an_emergency_tick_only_probes_with_a_bounded_cost_and_jump():

@@ -572,38 +572,7 @@ def _kernel_model(m: _ArmModel):
     return c.axis, c.axis_sign, c.offsets, c.p_tip, m.lower, m.upper
 
 
-class _Solve(NamedTuple):
-    """One finished single-sample solve, on plain floats."""
-
-    q: list[float]
-    status: IkStatus
-    converged: bool
-    position_error: float
-    rotation_error: float
-    iterations: int
-    singular: bool
-    manipulability: float
-    linearization: Sequence[float] | None  # the linearization to carry, LINEARIZATION_SIZE floats
-    linear_solves: int  # J Jᵀ + λ² I factored this many times
-
-
 _IK_STATUS = tuple(IkStatus)
-
-
-def _solve_one(m: _ArmModel, side: str, Rd, pd, q, params: ArmIkParams, lin=None) -> _Solve:
-    """:func:`_solve` of one sample given as plain floats (Rd nine, pd three,
-    q seven, all finite); ``lin`` a stored linearization (finite floats) or
-    None for an untracked solve. The result carries lin itself when the
-    first step formed no new J#, None when untracked."""
-    qa = np.array(q, dtype=float)
-    tracked = lin is not None
-    lin_a = np.array(lin, dtype=float) if tracked else np.zeros(LINEARIZATION_SIZE)
-    status, converged, pos_err, rot_err, iterations, w, stored, solves = _solve(
-        *_kernel_model(m), np.array(Rd, dtype=float), np.array(pd, dtype=float), qa, _parameter_vector(params),
-        lin_a, tracked,
-    )
-    return _Solve(qa.tolist(), _IK_STATUS[status], converged, pos_err, rot_err, iterations,
-                  status == IkStatus.SINGULAR, w, lin_a.tolist() if stored else lin, solves)
 
 
 def solve_arm_ik(

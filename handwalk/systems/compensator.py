@@ -148,9 +148,6 @@ class BalanceCompensator(LeafSystem):
         self._s = settings
         q0 = robot_model.nominal_joint_angles() if initial_joints is None else np.asarray(initial_joints)
         n = robot_model.NUM_JOINTS
-        self._n = n
-        self._leg = {side: robot_model.as_slice(robot_model.LEG[side]) for side in SIDES}
-        self._arm = {side: robot_model.as_slice(robot_model.ARM[side]) for side in SIDES}
         self._hand_slot = [(HAND_SLOT[side].start, HAND_SLOT[side].start + 9) for side in SIDES]
         # RELEASE never reads the encoders: without a LIMP arm the tick skips
         # evaluating them and hands the solve zeros instead.
