@@ -398,6 +398,16 @@ def _cholesky_solve(L, b, z):
 
 
 @kernel
+def _transpose_times(J, z, out):
+    """out = Jᵀ z."""
+    for r in range(J.shape[1]):
+        t = 0.0
+        for m in range(J.shape[0]):
+            t += J[m, r] * z[m]
+        out[r] = t
+
+
+@kernel
 def _damped_factor(J, prm, L):
     """Factor J Jᵀ + λ² I into ``L`` with λ² from the manipulability law,
     and return w = √det(J Jᵀ) (0 where J Jᵀ is numerically singular).
@@ -473,7 +483,7 @@ def _solve(axis, sign, offsets, p_tip, lower, upper, Rd, pd, q, prm, lin, tracke
     R, p = np.empty(9), np.empty(3)
     axes, origins = np.empty((n, 3)), np.empty((n, 3))
     J, L = np.empty((6, n)), np.empty((6, 6))
-    dx, b, z, unit, dq = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(n)
+    dx, b, z, unit, dq, column = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(n), np.empty(n)
     axis_chain_frames(axis, sign, offsets, p_tip, q, R, p, axes, origins)
     pos_err, rot_err = _pose_error(Rd, pd, R, p, dx)
     converged, stored = False, False
@@ -492,34 +502,24 @@ def _solve(axis, sign, offsets, p_tip, lower, upper, Rd, pd, q, prm, lin, tracke
             w = _damped_factor(J, prm, L)
             solves += 1
             _cholesky_solve(L, b, z)
-            for r in range(n):
-                t = 0.0
-                for m in range(6):
-                    t += J[m, r] * z[m]
-                dq[r] = t
-        elif _reusable(lin, q, prm):
-            w = lin[_LIN_W]
-            for r in range(n):
-                t = 0.0
-                for c in range(6):
-                    t += lin[n + 6 * r + c] * b[c]
-                dq[r] = t
+            _transpose_times(J, z, dq)
         else:
-            w = _damped_factor(J, prm, L)
-            solves += 1
-            for c in range(6):  # J# = Jᵀ (L Lᵀ)⁻¹, column by column
-                unit[:] = 0.0
-                unit[c] = 1.0
-                _cholesky_solve(L, unit, z)
-                for r in range(n):
-                    t = 0.0
-                    for m in range(6):
-                        t += J[m, r] * z[m]
-                    lin[n + 6 * r + c] = t
-            lin[:n] = q
-            lin[_LIN_W] = w
-            stored = True
-            for r in range(n):
+            if _reusable(lin, q, prm):
+                w = lin[_LIN_W]
+            else:
+                w = _damped_factor(J, prm, L)
+                solves += 1
+                for c in range(6):  # J# = Jᵀ (L Lᵀ)⁻¹, column by column
+                    unit[:] = 0.0
+                    unit[c] = 1.0
+                    _cholesky_solve(L, unit, z)
+                    _transpose_times(J, z, column)
+                    for r in range(n):
+                        lin[n + 6 * r + c] = column[r]
+                lin[:n] = q
+                lin[_LIN_W] = w
+                stored = True
+            for r in range(n):  # the stored J# (row-major) times b
                 t = 0.0
                 for c in range(6):
                     t += lin[n + 6 * r + c] * b[c]
