@@ -29,7 +29,8 @@ from handwalk.model import robot as robot_model
 from handwalk.model.plant import add_simulated_robot
 from handwalk.systems.sensors import SensorNoise, add_sensors
 
-NOISE = SensorNoise(1e-3, 1e-2, 2e-3, 5e-3, 0.5, 0.05)
+NOISE = SensorNoise(encoder_rad=1e-3, encoder_rad_s=1e-2, imu_orientation_rad=2e-3, gyro_rad_s=5e-3,
+                    force_n=0.5, torque_nm=0.05)
 
 
 def _simulator(sensors: str, keep: dict | None = None) -> Simulator:
