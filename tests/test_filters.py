@@ -21,8 +21,8 @@ from handwalk.kinematics.attitude import (
     quaternion_exp,
     quaternion_log,
 )
-from handwalk.systems.measurement_filters import UNLOADED_SETTLE_S, FootForceTare, ZmpLowPass
-from handwalk.systems.sensors import FT_SENSORS, FootSensorGeometry
+from handwalk.systems.measurement_filters import UNLOADED_SETTLE_S, MeasuredZmp
+from handwalk.systems.sensors import FT_SENSORS, FootSensorGeometry, measured_zmp
 from handwalk.walking.filters import low_pass_gain, low_pass_noise_ratio, low_pass_step, tare_accumulate
 
 H = 1e-3
@@ -247,7 +247,7 @@ def test_foot_tare_learns_the_offset_in_the_air_and_keeps_it_when_loaded():
     stops learning, and the tared reading is the load plus the weight. The
     right foot, always loaded, and the wrists are never tared."""
     rng = np.random.default_rng(35)
-    tare = FootForceTare()
+    tare = MeasuredZmp(0.004)
     context = tare.CreateDefaultContext()
     tare.GetInputPort("sole_poses").FixValue(context, _level_poses())
     names = [name for name, _, _ in FT_SENSORS]
@@ -285,21 +285,38 @@ def test_foot_tare_learns_the_offset_in_the_air_and_keeps_it_when_loaded():
     assert np.all(np.abs(tared - (hanging + load)) < 4 * std / math.sqrt(n))
 
 
-def test_zmp_low_pass_system_passes_the_first_tick_then_filters():
-    """The system's output at each tick is this tick's input through the
-    recursion (no added tick); its first output is its input."""
-    zmp = ZmpLowPass(0.004)
+@pytest.mark.parametrize("tare", [False, True])
+def test_measured_zmp_is_the_sensor_zmp_through_the_low_pass(tare):
+    """Fed random foot readings (both feet loaded, on soles 0.2 m apart and
+    turned), the system's ``p_WZ`` is :func:`measured_zmp` of the readings
+    less the tare, its ``foot_normal_forces`` that function's, and its
+    ``p_WZ_xy`` the low-pass of ``p_WZ``: this tick's input through the
+    recursion (no added tick), the first tick's passed through. With both
+    feet loaded the tare never learns, so it stays zero."""
+    zmp = MeasuredZmp(0.004, tare=tare)
     context = zmp.CreateDefaultContext()
     rng = np.random.default_rng(36)
-    inputs = rng.normal(0.0, 0.01, (50, 2))
-    expected = inputs[0]
-    for k, u in enumerate(inputs):
-        if k:
-            expected = expected + zmp.gain * (u - expected)
-        zmp.get_input_port().FixValue(context, u)
+    R = [RotationMatrix.MakeZRotation(yaw).matrix() for yaw in (0.1, -0.2)]
+    p = np.array([[0.02, 0.1, 0.0], [-0.03, -0.1, 0.0]])
+    zmp.GetInputPort("sole_poses").FixValue(context, np.concatenate(
+        [np.concatenate([R[k].ravel(), p[k]]) for k in range(2)]))
+    feet = [FootSensorGeometry.from_spec(s) for s in ("l", "r")]
+    names = [name for name, _, _ in FT_SENSORS]
+    rows = [6 * names.index(f"{s}_foot_ft") for s in ("l", "r")]
+    expected = None
+    for k in range(50):
+        raw = rng.normal(0.0, 5.0, 24)
+        for row in rows:
+            raw[row + 5] = rng.uniform(200.0, 400.0)
+        zmp.GetInputPort("wrenches").FixValue(context, raw)
         context.SetTime(k * H)
-        np.testing.assert_allclose(zmp.get_output_port().Eval(context), expected, rtol=1e-14)
+        u, _, normals = measured_zmp([raw[r : r + 6] for r in rows], R, p, feet)
+        np.testing.assert_allclose(zmp.GetOutputPort("p_WZ").Eval(context), u, rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(zmp.GetOutputPort("foot_normal_forces").Eval(context), normals, rtol=1e-14)
+        expected = u[:2] if expected is None else expected + zmp.gain * (u[:2] - expected)
+        np.testing.assert_allclose(zmp.GetOutputPort("p_WZ_xy").Eval(context), expected, rtol=1e-13, atol=1e-15)
         context.SetDiscreteState(zmp.EvalUniquePeriodicDiscreteUpdate(context))
+    assert not np.any(zmp.tare(context))
 
 
 def test_the_start_up_gain_averages_the_first_readings():

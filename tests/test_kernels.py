@@ -21,6 +21,7 @@ from handwalk.kinematics.dead_reckoning import place_feet_kernel
 from handwalk.kinematics.rotations import exp_so3, log_so3_rowmajor
 from handwalk.model import robot
 from handwalk.walking import zmp
+from handwalk.walking.foot_zmp import zmp_of_feet
 from handwalk.walking.balance import BALANCE_STATE_SIZE, BalanceGains, balance_kernel
 from handwalk.walking.tridiagonal import _thomas
 
@@ -125,6 +126,28 @@ def test_thomas_compiled_is_its_source():
     a, b = x.copy(), x.copy()
     assert _thomas(lower, diag, upper, a) and _thomas.py_func(lower, diag, upper, b)
     np.testing.assert_allclose(a, b, rtol=0, atol=RTOL)
+
+
+@pytest.mark.parametrize("loaded", [True, False])
+def test_foot_zmp_compiled_is_its_source(loaded):
+    """The ZMP of two feet's seeded random readings on random tilted soles,
+    both loaded, or in the air (the midpoint branch)."""
+    from pydrake.math import RollPitchYaw
+
+    rng = np.random.default_rng(38)
+    for _ in range(20):
+        readings = rng.normal(0.0, 5.0, (2, 6))
+        readings[:, 5] = rng.uniform(100.0, 400.0, 2) if loaded else rng.uniform(-2.0, 2.0, 2)
+        poses = np.zeros((2, 12))
+        for k in range(2):
+            poses[k, :9] = RollPitchYaw(rng.uniform(-0.1, 0.1, 3)).ToRotationMatrix().matrix().ravel()
+            poses[k, 9:] = rng.uniform(-0.2, 0.2, 3)
+        geometry = np.column_stack([rng.uniform(0.03, 0.1, 2), rng.uniform(0.2, 1.0, 2), rng.normal(0.0, 0.02, (2, 3))])
+        out = [(np.empty(3), np.empty(2)) for _ in range(2)]
+        totals = [f(readings, poses, geometry, 10.0, *o) for f, o in zip((zmp_of_feet, zmp_of_feet.py_func), out)]
+        assert totals[0] == pytest.approx(totals[1], rel=RTOL)
+        np.testing.assert_allclose(out[0][0], out[1][0], rtol=0, atol=RTOL)
+        np.testing.assert_allclose(out[0][1], out[1][1], rtol=RTOL)
 
 
 def test_balance_law_compiled_is_its_source():

@@ -45,18 +45,18 @@ def test_stand_does_not_fall_and_tracks_the_circle(stand):
 def test_ground_truth_reaches_the_controllers_only_through_the_sensors():
     """In the walking Diagram, every path upstream from a controller input
     to the simulated plant passes through a sensor system (encoders, IMU,
-    F/T, ZMP): no controller reads the plant's true state directly."""
+    F/T): no controller reads the plant's true state directly."""
     from handwalk.scenarios.build import build_scenario
 
     built = build_scenario(_scenario("fixed_hand"))
     sensors = built.systems["sensors"]
-    boundary = {id(sensors.encoders), id(sensors.imu), id(sensors.force_torque), id(sensors.zmp)}
+    boundary = {id(sensors.encoders), id(sensors.imu), id(sensors.force_torque)}
     plant = built.robot.plant
     sources = {}
     for (dst, dst_port), (src, src_port) in built.diagram.connection_map().items():
         sources.setdefault(id(dst), []).append(src)
     controllers = [built.systems[k] for k in
-                   ("compensator", "estimator", "pattern_generator", "footsteps", "hand_command")]
+                   ("compensator", "estimator", "measured_zmp", "pattern_generator", "footsteps", "hand_command")]
     for controller in controllers:
         stack, seen = [controller], set()
         while stack:

@@ -41,7 +41,7 @@ from handwalk.systems.hand_pose_vector import pack_pose
 from handwalk.scenarios.guided import add_guidance, guided_hand_command, person_adder
 from handwalk.scenarios.posture import InitialPosture, initial_posture, standing_reference
 from handwalk.systems.sensors import SensorNoise, add_sensors
-from handwalk.systems.measurement_filters import FootForceTare, ZmpLowPass
+from handwalk.systems.measurement_filters import MeasuredZmp
 from handwalk.kinematics.attitude import attitude_gain
 from handwalk.kinematics.dead_reckoning import torso_position_noise
 from handwalk.walking.filters import alpha_beta_gains
@@ -111,16 +111,9 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
                                 ground_friction=scenario.ground_friction)
     plant = robot.plant
 
-    foot_tare = FootForceTare() if scenario.estimator.foot_tare else None
     noise = SensorNoise(**dataclasses.asdict(scenario.sensor_noise))
-    sensors = add_sensors(
-        builder,
-        robot,
-        noise,
-        seed=scenario.seed,
-        zmp_foot_input="poses",
-        wrench_filter=foot_tare,
-    )
+    # The controllers compute the ZMP themselves, from the tared feet.
+    sensors = add_sensors(builder, robot, noise, seed=scenario.seed, zmp_foot_input=None)
 
     h = scenario.hand_command
     walk = _walk_plan(scenario.walking, posture) if scenario.walking.enabled else None
@@ -189,8 +182,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
     if guided_systems:
         # The led hand is kept within the arm's reach about the believed torso.
         builder.Connect(estimator.GetOutputPort("torso_pose"), guided_systems["force_guidance"].GetInputPort("torso_pose"))
-    zmp_filter = builder.AddSystem(ZmpLowPass(scenario.estimator.zmp_time_constant_s))
-    zmp_filter.set_name("zmp_low_pass")
+    zmp = builder.AddSystem(MeasuredZmp(scenario.estimator.zmp_time_constant_s, tare=scenario.estimator.foot_tare))
     c = scenario.compensator
     modes = tuple(EmergencyMode[h.emergency.get(s, "release").upper()] for s in "lr")
     compensator = builder.AddSystem(
@@ -215,13 +207,11 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
     builder.Connect(sensors.imu_orientation, estimator.GetInputPort("imu_orientation"))
     builder.Connect(sensors.imu_angular_velocity, estimator.GetInputPort("imu_angular_velocity"))
     builder.Connect(sensors.imu_linear_acceleration, estimator.GetInputPort("imu_linear_acceleration"))
-    builder.Connect(sensors.foot_normal_forces, estimator.GetInputPort("foot_forces"))
-    builder.Connect(estimator.GetOutputPort("sole_poses"), sensors.zmp_foot_input)
-    if foot_tare is not None:
-        builder.Connect(estimator.GetOutputPort("sole_poses"), foot_tare.GetInputPort("sole_poses"))
+    builder.Connect(sensors.wrenches, zmp.GetInputPort("wrenches"))
+    builder.Connect(zmp.GetOutputPort("foot_normal_forces"), estimator.GetInputPort("foot_forces"))
+    builder.Connect(estimator.GetOutputPort("sole_poses"), zmp.GetInputPort("sole_poses"))
     builder.Connect(estimator.GetOutputPort("ground_plane"), compensator.GetInputPort("ground_plane"))
-    builder.Connect(sensors.measured_zmp, zmp_filter.get_input_port())
-    builder.Connect(zmp_filter.get_output_port(), compensator.GetInputPort("measured_zmp"))
+    builder.Connect(zmp.GetOutputPort("p_WZ_xy"), compensator.GetInputPort("measured_zmp"))
     builder.Connect(sensors.joint_positions, compensator.GetInputPort("joint_positions"))
     builder.Connect(sensors.joint_velocities, compensator.GetInputPort("joint_velocities"))
     builder.Connect(estimator.GetOutputPort("torso_pose"), compensator.GetInputPort("torso_pose"))
@@ -335,8 +325,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
             "estimator": estimator,
             "compensator": compensator,
             "sensors": sensors,
-            "zmp_filter": zmp_filter,
-            **({"foot_tare": foot_tare} if foot_tare is not None else {}),
+            "measured_zmp": zmp,
             "contact_monitor": monitor,
             **walking_systems,
             **guided_systems,

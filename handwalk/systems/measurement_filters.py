@@ -1,19 +1,32 @@
-"""The controllers' processing of the raw force readings: the feet's tare
-and the low-passed measured ZMP, discrete at 1 kHz.
+"""The controllers' processing of the raw foot force readings, discrete at
+1 kHz: the feet's tare, the ZMP from the believed soles, and its low-pass,
+in one system.
 
-The math is in :mod:`handwalk.walking.filters`; the state (tares, sums,
-filter outputs) lives in the Context.
+The three are one LeafSystem because each call from C++ into Python costs
+tens of microseconds in a running Diagram, whatever its arithmetic: as three
+systems they cost six calls a tick, as one three. The math is in
+:mod:`handwalk.walking.filters` (tare, low-pass) and
+:mod:`handwalk.systems.sensors` (the ZMP of the readings); the state (tares,
+sums, filter output) lives in the Context.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.model import spec
-from handwalk.systems.sensors import FT_SENSORS, FootSensorGeometry, unloaded_foot_reading
+from handwalk.systems.sensors import (
+    FT_SENSORS,
+    MIN_NORMAL_FORCE_N,
+    FootSensorGeometry,
+    foot_sensor_rows,
+    unloaded_foot_reading,
+)
+from handwalk.walking.foot_zmp import geometry_array, zmp_of_feet
 from handwalk.walking.filters import low_pass_gain, low_pass_step, tare_accumulate
 
 #: A foot whose reading is within this (N) of the plate's weight, along the
@@ -24,31 +37,51 @@ UNLOADED_N = 20.0
 UNLOADED_SETTLE_S = 0.05
 
 
-class FootForceTare(LeafSystem):
-    """Removes each foot F/T sensor's constant offset, learnt in the air.
+class MeasuredZmp(LeafSystem):
+    """The measured ZMP: foot F/T readings, tared, to the low-passed p_WZ.
 
     Inputs: ``wrenches`` (24: the raw stacked readings of the four F/T
-    sensors, [τ; f] in each S, :data:`FT_SENSORS` order) and ``sole_poses``
-    (24: the believed X_WF of the left and right sole, R row-major then p).
-    Output: ``wrenches`` (24), the readings minus the tare, with no delay;
-    the wrist sensors pass unchanged (their reader tares them: the hand's
-    weight is part of what it subtracts).
+    sensors, [τ; f] in each S, :data:`FT_SENSORS` order; the feet's are
+    used) and ``sole_poses`` (24: the believed X_WF of the left and right
+    sole F, R row-major then p, m; from the estimator, never ground truth).
 
-    Each tick a foot is in the air (its normal reading within
-    :data:`UNLOADED_N` of the plate's weight for :data:`UNLOADED_SETTLE_S`),
-    its reading minus the plate's weight (from the believed sole
-    orientation) is added to a running mean, which is that foot's tare:
-    the sensor's offset plus the mean of the plate's inertial force over the
-    swing (which starts and ends at rest, so it nearly cancels) plus
-    σ/√n of white noise. Until a foot has swung its tare is zero.
+    Outputs, each from this tick's inputs (no added tick):
+
+    - ``p_WZ_xy`` (2, m, world): the ZMP of the tared readings and the
+      believed soles (:func:`~handwalk.systems.sensors.measured_zmp`)
+      through a first-order low-pass y_k = y_{k−1} + a (u_k − y_{k−1}),
+      a = h / (τ + h), delay τ = ``time_constant_s``; the first tick passes
+      its input through;
+    - ``p_WZ`` (3, m, world): the ZMP before the low-pass;
+    - ``foot_normal_forces`` (2, N): each foot's tared normal force along
+      its sole normal, less the plate's weight (touchdown detection);
+    - ``wrenches`` (24): the readings less the tare; the wrists' pass as
+      they are (their reader tares them: the hand's weight is part of what
+      it subtracts).
+
+    The tare (``tare=True``): each tick a foot is in the air (its normal
+    reading within :data:`UNLOADED_N` of the plate's weight for
+    :data:`UNLOADED_SETTLE_S`), its reading minus the plate's weight (from
+    the believed sole orientation) is added to a running mean, which is
+    that foot's tare: the sensor's offset plus the mean of the plate's
+    inertial force over the swing (which starts and ends at rest, so it
+    nearly cancels) plus σ/√n of white noise. Until a foot has swung its
+    tare is zero; with ``tare=False`` it stays zero.
     """
 
-    def __init__(self):
+    def __init__(self, time_constant_s: float, tare: bool = True, min_normal_force: float = MIN_NORMAL_FORCE_N):
         super().__init__()
-        self.set_name("foot_force_tare")
+        self.set_name("measured_zmp")
+        if not min_normal_force > 0.0:
+            raise ValueError(f"min_normal_force must be > 0 N, got {min_normal_force!r}")
+        self._gain = low_pass_gain(time_constant_s, CONTROL_PERIOD_S)
+        self._learns_tare = bool(tare)
+        self._min_force = float(min_normal_force)
         names = [name for name, _, _ in FT_SENSORS]
         self._rows = tuple(6 * names.index(f"{s}_foot_ft") for s in spec.SIDES)
         self._geometry = tuple(FootSensorGeometry.from_spec(s) for s in spec.SIDES)
+        self._geometry_array = geometry_array(self._geometry)
+        self._feet_rows = foot_sensor_rows()
         n = 6 * len(FT_SENSORS)
         self._raw = self.DeclareVectorInputPort("wrenches", n)
         self._poses = self.DeclareVectorInputPort("sole_poses", 24)
@@ -56,19 +89,61 @@ class FootForceTare(LeafSystem):
         self._sums = self.DeclareDiscreteState(12)
         self._counts = self.DeclareDiscreteState(2)
         self._unloaded_since = self.DeclareDiscreteState([math.inf, math.inf])
+        self._y = self.DeclareDiscreteState(2)
+        self._primed = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
-        self.DeclareVectorOutputPort(
-            "wrenches", n, self._calc, prerequisites_of_calc={self._raw.ticket(), self.xd_ticket()}
-        )
+        inputs = {self._raw.ticket(), self._poses.ticket(), self.xd_ticket()}
+        for name, size, calc in (
+            ("p_WZ_xy", 2, self._calc_filtered),
+            ("p_WZ", 3, self._calc_p_WZ),
+            ("foot_normal_forces", 2, self._calc_foot_normal_forces),
+            ("wrenches", n, self._calc_wrenches),
+        ):
+            self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc=inputs)
+
+    @property
+    def gain(self) -> float:
+        """The low-pass's a per tick."""
+        return self._gain
 
     def tare(self, context):
         """The current tare (24, :data:`FT_SENSORS` order)."""
         return context.get_discrete_state(self._tare).get_value().copy()
 
-    def _calc(self, context, output):
+    def _zmp(self, context) -> tuple[np.ndarray, np.ndarray]:
+        """p_WZ (3) of the tared readings and the believed soles, and each
+        foot's normal force (2)."""
+        tared = self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value()
+        poses = self._poses.Eval(context).reshape(2, 12)
+        p_WZ, normals = np.empty(3), np.empty(2)
+        zmp_of_feet(tared[self._feet_rows].reshape(2, 6), poses, self._geometry_array, self._min_force, p_WZ, normals)
+        return p_WZ, normals
+
+    def _filtered(self, context, p_WZ):
+        u = p_WZ[:2].tolist()
+        if context.get_discrete_state(self._primed).get_value()[0] <= 0.0:
+            return u
+        return low_pass_step(context.get_discrete_state(self._y).get_value().tolist(), u, self._gain)
+
+    def _calc_filtered(self, context, output):
+        output.SetFromVector(self._filtered(context, self._zmp(context)[0]))
+
+    def _calc_p_WZ(self, context, output):
+        output.SetFromVector(self._zmp(context)[0])
+
+    def _calc_foot_normal_forces(self, context, output):
+        output.SetFromVector(self._zmp(context)[1])
+
+    def _calc_wrenches(self, context, output):
         output.SetFromVector(self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value())
 
     def _update(self, context, discrete_state):
+        discrete_state.get_mutable_value(self._y)[:] = self._filtered(context, self._zmp(context)[0])
+        discrete_state.get_mutable_value(self._primed)[0] = 1.0
+        if self._learns_tare:
+            self._learn_tare(context, discrete_state)
+
+    def _learn_tare(self, context, discrete_state):
         raw = self._raw.Eval(context).tolist()
         poses = self._poses.Eval(context).tolist()
         tare = discrete_state.get_mutable_value(self._tare)
@@ -89,41 +164,3 @@ class FootForceTare(LeafSystem):
                 sums[6 * k : 6 * k + 6] = total
                 counts[k] = count
                 tare[row : row + 6] = mean
-
-
-class ZmpLowPass(LeafSystem):
-    """The measured ZMP through a first-order low-pass.
-
-    Input ``p_WZ_xy`` (2, m, world). Output ``p_WZ_xy`` (2, m, world): y_k =
-    y_{k−1} + a (u_k − y_{k−1}) with a = h / (τ + h), computed from this
-    tick's input (no added tick); delay τ (:mod:`handwalk.walking.filters`).
-    The first tick passes its input through.
-    """
-
-    def __init__(self, time_constant_s: float):
-        super().__init__()
-        self._gain = low_pass_gain(time_constant_s, CONTROL_PERIOD_S)
-        self._u = self.DeclareVectorInputPort("p_WZ_xy", 2)
-        self._y = self.DeclareDiscreteState(2)
-        self._primed = self.DeclareDiscreteState(1)
-        self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
-        self.DeclareVectorOutputPort(
-            "p_WZ_xy", 2, self._calc, prerequisites_of_calc={self._u.ticket(), self.xd_ticket()}
-        )
-
-    @property
-    def gain(self) -> float:
-        return self._gain
-
-    def _filtered(self, context):
-        u = self._u.Eval(context).tolist()
-        if context.get_discrete_state(self._primed).get_value()[0] <= 0.0:
-            return u
-        return low_pass_step(context.get_discrete_state(self._y).get_value().tolist(), u, self._gain)
-
-    def _calc(self, context, output):
-        output.SetFromVector(self._filtered(context))
-
-    def _update(self, context, discrete_state):
-        discrete_state.get_mutable_value(self._y)[:] = self._filtered(context)
-        discrete_state.get_mutable_value(self._primed)[0] = 1.0

@@ -48,19 +48,17 @@ many sources the process has constructed.
 
 Cost
 ----
-Encoders and IMU are Drake C++ blocks (MatrixGain selectors, Gyroscope,
-Accelerometer). The
-F/T must read the plant's reaction forces, an abstract list that pydrake
-converts to Python whole (it has no access to single entries), so F/T and
-ZMP are Python LeafSystems. Each call from C++ into Python has a fixed
-cost, so they make few: the F/T compute the stacked ``wrenches`` port once
-per tick (the single-sensor ports slice its cached value), the ZMP reads
-that one port, and each ZMP port computes from its inputs, with no cache
-entry in between. The ZMP depends on the believed foot poses too, so a
-reader after the estimator's update (a logger of the ZMP, say) pays for it
-a second time in the same tick. ``python examples/bench_sensors.py`` measures
-what each reading costs, and ``handwalk bench --only overhead`` where a
-scenario's time goes.
+Every call from C++ into Python has a fixed cost in a running Diagram, so
+the Python sensors make one a reading: the encoders' noise and
+quantization compute [q; v] in one port, which a C++ Demultiplexer splits;
+the IMU's noise is one port (:data:`IMU_NOISE_SIZES`) added to the C++
+Gyroscope's and Accelerometer's readings; the F/T compute the stacked
+``wrenches`` port once per tick (the single-sensor ports slice its cached
+value), because pydrake converts the plant's reaction-force list to Python
+whole. The ZMP's arithmetic is one compiled kernel
+(:mod:`handwalk.walking.foot_zmp`). ``python examples/bench_sensors.py``
+measures what each reading costs, and ``handwalk bench --only overhead``
+where a scenario's time goes.
 """
 
 from __future__ import annotations
@@ -80,13 +78,15 @@ from pydrake.systems.framework import (
     LeafSystem,
     OutputPort,
 )
-from pydrake.systems.primitives import Adder, MatrixGain
+from pydrake.systems.primitives import Adder, Demultiplexer, MatrixGain
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from handwalk.constants import GRAVITY
 from handwalk.kinematics.attitude import quaternion_exp, quaternion_multiply
 from handwalk.model import spec
 from handwalk.model.plant import SimulatedRobot
+from handwalk.util.jit import c_array
+from handwalk.walking.foot_zmp import geometry_array, zmp_of_feet
 
 #: Below this total normal force (N) the robot is taken to be in the air and
 #: the ZMP is undefined; p_WZ then reports the midpoint between the soles.
@@ -98,6 +98,9 @@ _STREAM_IMU = 2
 _STREAM_FORCE_TORQUE = 3
 _STREAM_FORCE_TORQUE_BIAS = 4
 _STREAM_ACCELEROMETER = 5
+
+#: The parts of :class:`ImuNoise`'s ``noise``: orientation increment, gyro, accelerometer.
+IMU_NOISE_SIZES = (4, 3, 3)
 
 #: F/T sensors: (name, weld joint whose child is the outboard body, sensor frame).
 FT_SENSORS = tuple(
@@ -326,34 +329,22 @@ def measured_zmp(
     min_normal_force: float = MIN_NORMAL_FORCE_N,
 ) -> tuple[np.ndarray, float, list[float]]:
     """The ZMP p_WZ (m), the total normal force (N) and each foot's normal
-    force (N, along its sole normal) from the feet's F/T readings.
+    force (N, along its sole normal) from the feet's F/T readings
+    (:func:`handwalk.walking.foot_zmp.zmp_of_feet`).
 
     ``readings_S`` (n, 6): each foot sensor's [τ; f] about So, in S.
     ``R_WF`` (n, 3, 3), ``p_WF`` (n, 3): the sole poses (the controllers'
-    belief). ``feet``: n :class:`FootSensorGeometry`. For each foot:
-
-    1. the sensor carries the plate below it, so the ground's wrench on the
-       foot is the reading minus the plate's weight (S is parallel to F);
-    2. shifted to the sole origin Fo, d below So: τ_F = τ_S + p_FS × f;
-    3. in world about Wo: f_W = R_WF f, τ_W = R_WF τ_F + p_WF × f_W.
-
-    The summed wrench has no horizontal moment about the point p_WZ of the
-    plane z = h, with h the sole height weighted by the feet's normal forces;
-    with both soles in one horizontal plane, p_WZ is the force-weighted mean
-    of the feet's CoPs. Below ``min_normal_force`` in total (in the air) the
-    ZMP is undefined and the midpoint of the soles is returned. The math is
-    on plain floats because numpy costs microseconds per call on 3-vectors.
+    belief). ``feet``: n :class:`FootSensorGeometry`.
     """
-    readings = np.asarray(readings_S, dtype=float).reshape(-1, 6).tolist()
-    rotations = np.asarray(R_WF, dtype=float).reshape(-1, 9).tolist()
-    positions = np.asarray(p_WF, dtype=float).reshape(-1, 3).tolist()
+    readings = c_array(np.reshape(readings_S, (-1, 6)))
+    rotations = np.reshape(np.asarray(R_WF, dtype=float), (-1, 9))
+    positions = np.reshape(np.asarray(p_WF, dtype=float), (-1, 3))
     if not len(readings) == len(rotations) == len(positions) == len(feet):
         raise ValueError("measured_zmp needs one reading, one pose and one geometry per foot")
-    p_WZ, f_z, normals = _zmp_floats(readings, rotations, positions, feet, min_normal_force)
-    return np.array(p_WZ), f_z, normals
-
-
-_LEVEL_Z_ROW = (0.0, 0.0, 1.0)  # of R_WF for a sole on level ground
+    p_WZ, normals = np.empty(3), np.empty(len(feet))
+    f_z = zmp_of_feet(readings, c_array(np.hstack([rotations, positions])), geometry_array(feet),
+                      float(min_normal_force), p_WZ, normals)
+    return p_WZ, f_z, normals.tolist()
 
 
 def _plate_weight_S(foot: FootSensorGeometry, r20: float, r21: float, r22: float) -> tuple[float, ...]:
@@ -372,110 +363,55 @@ def unloaded_foot_reading(foot: FootSensorGeometry, R_WF) -> tuple[float, ...]:
     return (c1 * g2 - c2 * g1, c2 * g0 - c0 * g2, c0 * g1 - c1 * g0, g0, g1, g2)
 
 
-def _zmp_floats(readings, rotations, positions, feet, min_normal_force):
-    """:func:`measured_zmp` on plain floats: six floats per reading, nine
-    (row-major) per R_WF, three per p_WF; returns p_WZ as three floats."""
-    f_x = f_y = f_z = tau_x = tau_y = 0.0
-    weight = weighted_height = 0.0
-    normals = []
-    for (t0, t1, t2, f0, f1, f2), R, (p0, p1, p2), foot in zip(readings, rotations, positions, feet):
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-        # 1. The ground's wrench on the foot: the reading minus the plate's weight.
-        g0, g1, g2 = _plate_weight_S(foot, r20, r21, r22)
-        c0, c1, c2 = foot.p_SPcm
-        f0, f1, f2 = f0 - g0, f1 - g1, f2 - g2
-        t0, t1, t2 = t0 - (c1 * g2 - c2 * g1), t1 - (c2 * g0 - c0 * g2), t2 - (c0 * g1 - c1 * g0)
-        normals.append(f2)
-        # 2. About Fo: p_FS × f = (-d f_y, d f_x, 0).
-        d = foot.sensor_height
-        t0, t1 = t0 - d * f1, t1 + d * f0
-        # 3. Rotated to world, moment about Wo.
-        F0 = r00 * f0 + r01 * f1 + r02 * f2
-        F1 = r10 * f0 + r11 * f1 + r12 * f2
-        F2 = r20 * f0 + r21 * f1 + r22 * f2
-        tau_x += r00 * t0 + r01 * t1 + r02 * t2 + p1 * F2 - p2 * F1
-        tau_y += r10 * t0 + r11 * t1 + r12 * t2 + p2 * F0 - p0 * F2
-        f_x, f_y, f_z = f_x + F0, f_y + F1, f_z + F2
-        if F2 > 0.0:
-            weight += F2
-            weighted_height += F2 * p2
-    if f_z < min_normal_force:
-        n = len(positions)
-        return tuple(sum(p[i] for p in positions) / n for i in range(3)), f_z, normals
-    h = weighted_height / weight
-    return ((h * f_x - tau_y) / f_z, (tau_x + h * f_y) / f_z, h), f_z, normals
-
-
 # ---------------------------------------------------------------------------
 # LeafSystems
 # ---------------------------------------------------------------------------
 
 
-class GaussianNoiseSource(LeafSystem):
-    """Output ``noise`` (n): sample ⌊t/h⌋ of a :class:`GaussianSequence`."""
-
-    def __init__(self, std, seed: int, stream: int, period_s: float):
-        super().__init__()
-        self._noise = GaussianSequence(std, seed, stream)
-        self._period = _check_period(period_s)
-        self.DeclareVectorOutputPort(
-            "noise", self._noise.size, self._calc, prerequisites_of_calc={self.time_ticket()}
-        )
-
-    def _calc(self, context, output):
-        output.SetFromVector(self._noise.sample(_tick(context.get_time(), self._period)))
-
-
 class EncoderReadout(LeafSystem):
-    """Joint encoders with white noise and quantization.
+    """Joint encoders with white noise and quantization, in one callback.
 
-    Inputs ``q`` and ``v`` (n each): the true joint positions and velocities.
-    Outputs ``position`` = quantize(q + noise, step) and ``velocity`` =
-    v + noise, with sample ⌊t/h⌋ of a :class:`GaussianSequence` of standard
-    deviations ``std`` (2n: positions then velocities) and the per-joint
-    quantization ``step`` (n; 0 for none).
+    Input ``plant_state`` (the plant's [q; v]). Output ``measured_state``
+    (2n): [quantize(q_J + noise, step); v_J + noise], with q_J and v_J the
+    entries ``q_rows`` and ``v_rows`` of the input, sample ⌊t/h⌋ of a
+    :class:`GaussianSequence` of standard deviations ``std`` (2n: positions
+    then velocities) and the per-joint quantization ``step`` (n; 0 for none).
+    One port for both halves: every call from C++ into Python costs
+    microseconds, and a Demultiplexer (C++) splits them for the readers.
     """
 
-    def __init__(self, std, step, seed: int, stream: int, period_s: float):
+    def __init__(self, num_states: int, q_rows, v_rows, std, step, seed: int, stream: int, period_s: float):
         super().__init__()
         self._noise = GaussianSequence(std, seed, stream)
+        self._rows = np.concatenate([np.asarray(q_rows, dtype=np.int64), np.asarray(v_rows, dtype=np.int64)])
         n = self._noise.size // 2
         step = np.asarray(step, dtype=float)
-        if self._noise.size != 2 * n or step.shape != (n,) or np.any(step < 0.0):
-            raise ValueError("EncoderReadout needs 2n standard deviations and n steps >= 0")
+        if (self._noise.size != 2 * n or step.shape != (n,) or np.any(step < 0.0)
+                or self._rows.shape != (2 * n,) or np.any(self._rows < 0) or np.any(self._rows >= num_states)):
+            raise ValueError("EncoderReadout needs 2n standard deviations, n steps >= 0 and 2n state rows")
         self._quantize = Quantizer(step)
         self._n = n
         self._period = _check_period(period_s)
-        self._q = self.DeclareVectorInputPort("q", n)
-        self._v = self.DeclareVectorInputPort("v", n)
-        ticks = {self.time_ticket()}
+        self._x = self.DeclareVectorInputPort("plant_state", num_states)
         self.DeclareVectorOutputPort(
-            "position", n, self._calc_position, prerequisites_of_calc=ticks | {self._q.ticket()}
-        )
-        self.DeclareVectorOutputPort(
-            "velocity", n, self._calc_velocity, prerequisites_of_calc=ticks | {self._v.ticket()}
+            "measured_state", 2 * n, self._calc, prerequisites_of_calc={self.time_ticket(), self._x.ticket()}
         )
 
-    def _sample(self, context) -> np.ndarray:
-        return self._noise.sample(_tick(context.get_time(), self._period))
-
-    def _calc_position(self, context, output):
-        noisy = self._q.Eval(context) + self._sample(context)[: self._n]
-        output.SetFromVector(self._quantize(noisy))
-
-    def _calc_velocity(self, context, output):
-        output.SetFromVector(self._v.Eval(context) + self._sample(context)[self._n :])
+    def _calc(self, context, output):
+        y = self._x.Eval(context)[self._rows] + self._noise.sample(_tick(context.get_time(), self._period))
+        y[: self._n] = self._quantize(y[: self._n])
+        output.SetFromVector(y)
 
 
 class ImuNoise(LeafSystem):
-    """IMU noise to be added to the noise-free readings.
+    """IMU noise to be added to the noise-free readings, in one callback.
 
     Input ``orientation`` (4): quaternion (w, x, y, z) of R_WI.
-    Outputs ``orientation_noise`` (4): the increment that turns q_WI into
-    q_WI ⊗ q(δ), a rotation by δ ~ N(0, σ²·I) about the body axes of I, so the
-    noisy quaternion stays unit; ``angular_velocity_noise`` (3), rad/s, in I;
-    ``linear_acceleration_noise`` (3), m/s², in I (its own stream, so that
-    the other two do not change with it).
+    Output ``noise`` (10): the orientation increment (4) that turns q_WI
+    into q_WI ⊗ q(δ), a rotation by δ ~ N(0, σ²·I) about the body axes of
+    I, so the noisy quaternion stays unit; then the gyro's (3, rad/s, in I)
+    and the accelerometer's (3, m/s², in I; its own stream, so that the
+    other two do not change with it). :data:`IMU_NOISE_SIZES` splits it.
     """
 
     def __init__(self, orientation_rad: float, gyro_rad_s: float, seed: int, period_s: float,
@@ -486,32 +422,16 @@ class ImuNoise(LeafSystem):
         self._period = _check_period(period_s)
         self._q = self.DeclareVectorInputPort("orientation", 4)
         self.DeclareVectorOutputPort(
-            "orientation_noise",
-            4,
-            self._calc_orientation,
-            prerequisites_of_calc={self.time_ticket(), self._q.ticket()},
-        )
-        self.DeclareVectorOutputPort(
-            "angular_velocity_noise", 3, self._calc_gyro, prerequisites_of_calc={self.time_ticket()}
-        )
-        self.DeclareVectorOutputPort(
-            "linear_acceleration_noise", 3, self._calc_accel, prerequisites_of_calc={self.time_ticket()}
+            "noise", sum(IMU_NOISE_SIZES), self._calc, prerequisites_of_calc={self.time_ticket(), self._q.ticket()}
         )
 
-    def _sample(self, context) -> np.ndarray:
-        return self._noise.sample(_tick(context.get_time(), self._period))
-
-    def _calc_orientation(self, context, output):
+    def _calc(self, context, output):
         # On plain floats: numpy's call overhead on 4-vectors exceeds the arithmetic.
+        k = _tick(context.get_time(), self._period)
         q = self._q.Eval(context).tolist()
-        noisy = quaternion_multiply(q, quaternion_exp(self._sample(context)[:3].tolist()))
-        output.SetFromVector([a - b for a, b in zip(noisy, q)])
-
-    def _calc_gyro(self, context, output):
-        output.SetFromVector(self._sample(context)[3:])
-
-    def _calc_accel(self, context, output):
-        output.SetFromVector(self._accel_noise.sample(_tick(context.get_time(), self._period)))
+        sample = self._noise.sample(k).tolist()
+        noisy = quaternion_multiply(q, quaternion_exp(sample[:3]))
+        output.SetFromVector([a - b for a, b in zip(noisy, q)] + sample[3:] + self._accel_noise.sample(k).tolist())
 
 
 class ForceTorqueSensors(LeafSystem):
@@ -620,15 +540,12 @@ class ZmpSensor(LeafSystem):
     ``foot_normal_forces`` (2, N: each foot's, along its sole normal, for
     touchdown detection). The weight of each foot plate below its sensor
     (nominal model, :class:`FootSensorGeometry`) is removed first, using the
-    believed sole orientation. Outputs feed through from the inputs, so the
-    foot poses must come from a system whose output does not depend directly
-    on these outputs (a discrete estimator does not).
-
-    Each port computes its value from the inputs, with no cache entry in
-    between: every Python call from Drake costs microseconds, and the
-    controllers read ``p_WZ_xy`` and ``foot_normal_forces``, of which the
-    second needs only the normal forces. A reader of ``p_WZ`` or
-    ``normal_force`` as well computes the ZMP once more.
+    believed sole orientation (:func:`handwalk.walking.foot_zmp.zmp_of_feet`).
+    Outputs feed through from the inputs, so the foot poses must come from
+    a system whose output does not depend directly on these outputs (a
+    discrete estimator does not). Each port computes its value from the
+    inputs, with no cache entry in between: a cache entry is one more call
+    from C++ into Python, which costs more than the compiled ZMP.
     """
 
     FOOT_INPUTS = ("footprints", "poses")
@@ -641,12 +558,8 @@ class ZmpSensor(LeafSystem):
             raise ValueError(f"min_normal_force must be > 0 N, got {min_normal_force!r}")
         self._min_force = float(min_normal_force)
         self._footprints = foot_input == "footprints"
-        self._geometry = tuple(FootSensorGeometry.from_spec(s) for s in spec.SIDES)
-        names = [name for name, _, _ in FT_SENSORS]
-        first = [6 * names.index(f"{s}_foot_ft") for s in spec.SIDES]
-        self._foot_rows = tuple(slice(i, i + 6) for i in first)
-        self._f_z_rows = tuple(i + 5 for i in first)
-        self._level_plate_weights_z = tuple(_plate_weight_S(f, *_LEVEL_Z_ROW)[2] for f in self._geometry)
+        self._geometry = geometry_array([FootSensorGeometry.from_spec(s) for s in spec.SIDES])
+        self._feet_rows = foot_sensor_rows()
 
         self._wrenches = self.DeclareVectorInputPort("wrenches", 6 * len(FT_SENSORS))
         if self._footprints:
@@ -668,54 +581,50 @@ class ZmpSensor(LeafSystem):
 
     def foot_poses(self, context) -> tuple[np.ndarray, np.ndarray]:
         """R_WF (2, 3, 3) and p_WF (2, 3) of the soles, from the input."""
-        R, p = self._foot_poses_floats(context)
-        return np.reshape(R, (2, 3, 3)), np.array(p)
+        poses = self._poses(context)
+        return poses[:, :9].reshape(2, 3, 3), poses[:, 9:].copy()
 
-    def _foot_poses_floats(self, context):
-        """The soles' R_WF (nine floats each, row-major) and p_WF (three)."""
-        v = self._feet.Eval(context).tolist()
-        if self._footprints:
-            x0, y0, yaw0, x1, y1, yaw1 = v
-            c0, s0, c1, s1 = math.cos(yaw0), math.sin(yaw0), math.cos(yaw1), math.sin(yaw1)
-            return (
-                ((c0, -s0, 0.0, s0, c0, 0.0, 0.0, 0.0, 1.0), (c1, -s1, 0.0, s1, c1, 0.0, 0.0, 0.0, 1.0)),
-                ((x0, y0, 0.0), (x1, y1, 0.0)),
-            )
-        return (v[0:9], v[12:21]), (v[9:12], v[21:24])
-
-    def _plate_weights_z(self, context):
-        """The z (sole normal) component in S of each plate's weight (N),
-        from the z rows of the believed R_WF: constant for footprints."""
-        if self._footprints:
-            return self._level_plate_weights_z
-        v = self._feet.Eval(context).tolist()
-        return tuple(_plate_weight_S(foot, *z)[2] for foot, z in zip(self._geometry, (v[6:9], v[18:21])))
+    def _poses(self, context) -> np.ndarray:
+        """The soles' X_WF (2, 12: R row-major, then p)."""
+        v = self._feet.Eval(context)
+        if not self._footprints:
+            return v.reshape(2, 12)
+        poses = np.zeros((2, 12))
+        for k in range(2):
+            x, y, yaw = v[3 * k : 3 * k + 3].tolist()
+            c, s = math.cos(yaw), math.sin(yaw)
+            poses[k] = (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0, x, y, 0.0)
+        return poses
 
     def _zmp(self, context):
-        # On plain floats: numpy calls on 3-vectors cost more than the
-        # arithmetic.
-        w = self._wrenches.Eval(context).tolist()
-        R_WF, p_WF = self._foot_poses_floats(context)
-        left, right = self._foot_rows
-        return _zmp_floats((w[left], w[right]), R_WF, p_WF, self._geometry, self._min_force)
+        """p_WZ (3), the total normal force and each foot's (2)."""
+        readings = self._wrenches.Eval(context)[self._feet_rows].reshape(2, 6)
+        p_WZ, normals = np.empty(3), np.empty(2)
+        f_z = zmp_of_feet(readings, self._poses(context), self._geometry, self._min_force, p_WZ, normals)
+        return p_WZ, f_z, normals
 
     def _calc_p_WZ(self, context, output):
         output.SetFromVector(self._zmp(context)[0])
 
     def _calc_p_WZ_xy(self, context, output):
-        x, y, _ = self._zmp(context)[0]
-        output.SetAtIndex(0, x)
-        output.SetAtIndex(1, y)
+        output.SetFromVector(self._zmp(context)[0][:2])
 
     def _calc_normal_force(self, context, output):
         output.SetAtIndex(0, self._zmp(context)[1])
 
     def _calc_foot_normal_forces(self, context, output):
-        # The readings' f_z minus the plates' weight, as in _zmp_floats.
-        w = self._wrenches.Eval(context)
-        (g_l, g_r), (i_l, i_r) = self._plate_weights_z(context), self._f_z_rows
-        output.SetAtIndex(0, w[i_l] - g_l)
-        output.SetAtIndex(1, w[i_r] - g_r)
+        output.SetFromVector(self._zmp(context)[2])
+
+
+def foot_sensor_rows() -> slice:
+    """The rows of the feet's sensors, left then right, in the stacked
+    readings (:data:`FT_SENSORS` order): one slice, as the order has them
+    side by side."""
+    names = [name for name, _, _ in FT_SENSORS]
+    first = [6 * names.index(f"{s}_foot_ft") for s in spec.SIDES]
+    if first[1] != first[0] + 6:
+        raise ValueError("the feet's F/T sensors must be side by side, left then right, in FT_SENSORS")
+    return slice(first[0], first[0] + 12)
 
 
 def _check_period(period_s) -> float:
@@ -750,28 +659,26 @@ def make_encoders(robot: SimulatedRobot, noise: SensorNoise, seed: int) -> Diagr
     plant, index = robot.plant, robot.index
     nq, nx = plant.num_positions(), plant.num_multibody_states()
     builder = DiagramBuilder()
-    q = builder.AddSystem(MatrixGain(_selector(index.q_joint, nx)))
-    v = builder.AddSystem(MatrixGain(_selector(nq + index.v_joint, nx)))
-    q.set_name("select_q")
-    v.set_name("select_v")
-    builder.ExportInput(q.get_input_port(), "plant_state")
-    builder.ConnectInput("plant_state", v.get_input_port())
     n = len(index.q_joint)
     step = np.array([
         noise.encoder_step_rad if spec.JOINT_BY_NAME[name].kind == "revolute" else 0.0
         for name in spec.ACTUATED_JOINTS
     ])
+    rows = np.concatenate([index.q_joint, nq + index.v_joint])
     if noise.encoder_rad > 0.0 or noise.encoder_rad_s > 0.0 or np.any(step > 0.0):
         std = [noise.encoder_rad] * n + [noise.encoder_rad_s] * n
-        readout = builder.AddSystem(EncoderReadout(std, step, seed, _STREAM_ENCODERS, plant.time_step()))
+        readout = builder.AddSystem(EncoderReadout(nx, index.q_joint, nq + index.v_joint, std, step, seed,
+                                                   _STREAM_ENCODERS, plant.time_step()))
         readout.set_name("encoder_readout")
-        builder.Connect(q.get_output_port(), readout.GetInputPort("q"))
-        builder.Connect(v.get_output_port(), readout.GetInputPort("v"))
-        builder.ExportOutput(readout.GetOutputPort("position"), "position")
-        builder.ExportOutput(readout.GetOutputPort("velocity"), "velocity")
     else:
-        builder.ExportOutput(q.get_output_port(), "position")
-        builder.ExportOutput(v.get_output_port(), "velocity")
+        readout = builder.AddSystem(MatrixGain(_selector(rows, nx)))
+        readout.set_name("select_joints")
+    split = builder.AddSystem(Demultiplexer(2 * n, n))
+    split.set_name("position_velocity")
+    builder.ExportInput(readout.get_input_port(), "plant_state")
+    builder.Connect(readout.get_output_port(), split.get_input_port())
+    builder.ExportOutput(split.get_output_port(0), "position")
+    builder.ExportOutput(split.get_output_port(1), "velocity")
     return builder.Build()
 
 
@@ -815,9 +722,10 @@ def make_imu(robot: SimulatedRobot, noise: SensorNoise, seed: int) -> Diagram:
         )
         imu_noise.set_name("imu_noise")
         builder.Connect(orientation.get_output_port(), imu_noise.get_input_port())
-        noise_q = imu_noise.GetOutputPort("orientation_noise")
-        noise_w = imu_noise.GetOutputPort("angular_velocity_noise")
-        noise_a = imu_noise.GetOutputPort("linear_acceleration_noise")
+        parts = builder.AddSystem(Demultiplexer(list(IMU_NOISE_SIZES)))
+        parts.set_name("imu_noise_parts")
+        builder.Connect(imu_noise.get_output_port(), parts.get_input_port())
+        noise_q, noise_w, noise_a = (parts.get_output_port(i) for i in range(len(IMU_NOISE_SIZES)))
     builder.ExportOutput(_with_noise(builder, orientation.get_output_port(), noise_q), "orientation")
     builder.ExportOutput(_with_noise(builder, gyro.get_measurement_output_port(), noise_w), "angular_velocity")
     builder.ExportOutput(
@@ -841,38 +749,40 @@ class Sensors:
     imu_angular_velocity: (3,) w_WI_I, rad/s.
     imu_linear_acceleration: (3,) R_IW (a_WI − g), m/s².
     wrist_ft, foot_ft: {"l", "r"} -> (6,) [τ; f] in the sensor frame.
-    zmp_foot_input: the ZMP sensor's sole-pose input (``footprints`` (6) or
-    ``X_WF`` (24)), for the controllers' estimate; it must be connected.
+    wrenches: (24,) the four F/T readings stacked (:data:`FT_SENSORS`).
+    zmp: the :class:`ZmpSensor`, or None when :func:`add_sensors` was asked
+    for none (a controller that tares the feet first computes its own:
+    :class:`~handwalk.systems.measurement_filters.MeasuredZmp`). With it:
+    zmp_foot_input, its sole-pose input (``footprints`` (6) or ``X_WF``
+    (24)), for the controllers' estimate, which must be connected;
     p_WZ (3,), measured_zmp (2,: x, y of p_WZ), normal_force (1,),
     foot_normal_forces (2,: left, right).
-    zmp_wrenches: the stacked readings (24) the ZMP reads: the F/T's own,
-    or the ``wrench_filter``'s output.
     """
 
     period: float
     encoders: Diagram
     imu: Diagram
     force_torque: ForceTorqueSensors
-    zmp: ZmpSensor
     joint_positions: OutputPort
     joint_velocities: OutputPort
     imu_orientation: OutputPort
     imu_angular_velocity: OutputPort
+    imu_linear_acceleration: OutputPort
     wrist_ft: dict
     foot_ft: dict
-    zmp_foot_input: InputPort
-    p_WZ: OutputPort
-    measured_zmp: OutputPort
-    normal_force: OutputPort
-    foot_normal_forces: OutputPort
-    zmp_wrenches: OutputPort | None = None
-    imu_linear_acceleration: OutputPort | None = None
+    wrenches: OutputPort
+    zmp: ZmpSensor | None = None
+    zmp_foot_input: InputPort | None = None
+    p_WZ: OutputPort | None = None
+    measured_zmp: OutputPort | None = None
+    normal_force: OutputPort | None = None
+    foot_normal_forces: OutputPort | None = None
 
     @property
     def zmp_footprints_input(self) -> InputPort:
         """The same port as :attr:`zmp_foot_input`, when it takes footprints."""
-        if self.zmp_foot_input.get_name() != "footprints":
-            raise ValueError("this ZMP sensor takes X_WF poses, not footprints: use zmp_foot_input")
+        if self.zmp_foot_input is None or self.zmp_foot_input.get_name() != "footprints":
+            raise ValueError("this ZMP sensor takes no footprints: use zmp_foot_input")
         return self.zmp_foot_input
 
 
@@ -881,17 +791,13 @@ def add_sensors(
     robot: SimulatedRobot,
     noise: SensorNoise | None = None,
     seed: int = 0,
-    zmp_foot_input: str = "footprints",
-    wrench_filter: LeafSystem | None = None,
+    zmp_foot_input: str | None = "footprints",
 ) -> Sensors:
     """Adds encoders, IMU, F/T and ZMP sensors for ``robot`` to ``builder``
     and connects them to its plant. ``noise`` (default: none) is seeded by
     ``seed``; ``zmp_foot_input`` is ``"footprints"`` or ``"poses"``
-    (:class:`ZmpSensor`). ``wrench_filter``, if given, is a system not yet
-    in ``builder`` with a ``wrenches`` input and output (24 each, as the
-    F/T's), inserted between the F/T sensors and the ZMP (the feet's tare,
-    say); its other inputs are the caller's to connect. Nothing needs
-    seeding or initialising afterwards.
+    (:class:`ZmpSensor`), or None for no ZMP sensor. Nothing needs seeding
+    or initialising afterwards.
     """
     plant = robot.plant
     noise = noise if noise is not None else SensorNoise()
@@ -931,33 +837,34 @@ def add_sensors(
     )
     ft.set_name(f"{prefix}_force_torque")
     builder.Connect(plant.get_reaction_forces_output_port(), ft.GetInputPort("reaction_forces"))
+    wrenches = ft.GetOutputPort("wrenches")
 
-    zmp = builder.AddSystem(ZmpSensor(zmp_foot_input))
-    zmp.set_name(f"{prefix}_zmp")
-    foot_wrenches = ft.GetOutputPort("wrenches")
-    if wrench_filter is not None:
-        builder.AddSystem(wrench_filter)
-        builder.Connect(foot_wrenches, wrench_filter.GetInputPort("wrenches"))
-        foot_wrenches = wrench_filter.GetOutputPort("wrenches")
-    builder.Connect(foot_wrenches, zmp.GetInputPort("wrenches"))
+    zmp_ports = {}
+    if zmp_foot_input is not None:
+        zmp = builder.AddSystem(ZmpSensor(zmp_foot_input))
+        zmp.set_name(f"{prefix}_zmp")
+        builder.Connect(wrenches, zmp.GetInputPort("wrenches"))
+        zmp_ports = dict(
+            zmp=zmp,
+            zmp_foot_input=zmp.get_foot_input_port(),
+            p_WZ=zmp.GetOutputPort("p_WZ"),
+            measured_zmp=zmp.GetOutputPort("p_WZ_xy"),
+            normal_force=zmp.GetOutputPort("normal_force"),
+            foot_normal_forces=zmp.GetOutputPort("foot_normal_forces"),
+        )
 
     return Sensors(
         period=plant.time_step(),
         encoders=encoders,
         imu=imu,
         force_torque=ft,
-        zmp=zmp,
         joint_positions=encoders.GetOutputPort("position"),
         joint_velocities=encoders.GetOutputPort("velocity"),
         imu_orientation=imu.GetOutputPort("orientation"),
         imu_angular_velocity=imu.GetOutputPort("angular_velocity"),
+        imu_linear_acceleration=imu.GetOutputPort("linear_acceleration"),
         wrist_ft={s: ft.GetOutputPort(f"{s}_wrist_ft") for s in spec.SIDES},
         foot_ft={s: ft.GetOutputPort(f"{s}_foot_ft") for s in spec.SIDES},
-        zmp_foot_input=zmp.get_foot_input_port(),
-        p_WZ=zmp.GetOutputPort("p_WZ"),
-        measured_zmp=zmp.GetOutputPort("p_WZ_xy"),
-        normal_force=zmp.GetOutputPort("normal_force"),
-        foot_normal_forces=zmp.GetOutputPort("foot_normal_forces"),
-        zmp_wrenches=foot_wrenches,
-        imu_linear_acceleration=imu.GetOutputPort("linear_acceleration"),
+        wrenches=wrenches,
+        **zmp_ports,
     )

@@ -69,7 +69,10 @@ class StepAdjustment(LeafSystem):
         self.DeclareAbstractOutputPort(
             "step_plan", lambda: Value[object](initial_plan), self._calc_plan, prerequisites_of_calc=ticket
         )
-        self.DeclareVectorOutputPort("adjustment", 3, self._calc_adjustment, prerequisites_of_calc=ticket)
+        # The adjustment is kept beside the memory as discrete state, so that
+        # its port (logged every tick) is a state port, not a Python call.
+        self._adjustment = self.DeclareDiscreteState(3)
+        self.DeclareStateOutputPort("adjustment", self._adjustment)
         self.DeclarePeriodicUnrestrictedUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
 
     def _update(self, context, state):
@@ -79,32 +82,34 @@ class StepAdjustment(LeafSystem):
             # Outside the step's double support, every tick returns here,
             # before reading the compensator.
             if not readjustable(source, context.get_time(), READJUST_MARGIN_S):
-                return EventStatus.Succeeded()
+                return EventStatus.DidNothing()
             error = tuple(self._error.Eval(context).tolist())
             start = {"l": memory.start_foot_shift[0], "r": memory.start_foot_shift[1]}
             again = readjusted_plan(source, context.get_time(), start, memory.start_walk_shift,
                                     memory.walk_shift, error, self._limits, READJUST_MARGIN_S)
             if again is not None:
                 plan, shifts, walk = again
-                state.get_mutable_abstract_state(self._memory).set_value(dataclasses.replace(
+                self._remember(state, dataclasses.replace(
                     memory, plan=plan, foot_shift=(shifts["l"], shifts["r"]), walk_shift=walk,
                     adjustments=memory.adjustments + 1))
-            return EventStatus.Succeeded()
+                return EventStatus.Succeeded()
+            return EventStatus.DidNothing()
         if not isinstance(source, StepPlan):
             raise ValueError(f"step_plan must carry a StepPlan, got {type(source).__name__}")
         shifts = {"l": memory.foot_shift[0], "r": memory.foot_shift[1]}
         error = tuple(self._error.Eval(context).tolist())
         plan, new_shifts, walk = adjust_plan(source, shifts, memory.walk_shift, error, self._limits)
         moved = walk != memory.walk_shift
-        state.get_mutable_abstract_state(self._memory).set_value(AdjustmentMemory(
+        self._remember(state, AdjustmentMemory(
             source, plan, (new_shifts["l"], new_shifts["r"]), walk, memory.adjustments + int(moved),
             memory.foot_shift, memory.walk_shift,
         ))
         return EventStatus.Succeeded()
 
+    def _remember(self, state, memory: AdjustmentMemory) -> None:
+        state.get_mutable_abstract_state(self._memory).set_value(memory)
+        state.get_mutable_discrete_state(self._adjustment).SetFromVector(
+            [*memory.walk_shift, float(memory.adjustments)])
+
     def _calc_plan(self, context, output):
         output.set_value(context.get_abstract_state(self._memory).get_value().plan)
-
-    def _calc_adjustment(self, context, output):
-        memory = context.get_abstract_state(self._memory).get_value()
-        output.SetFromVector([*memory.walk_shift, float(memory.adjustments)])

@@ -87,6 +87,7 @@ KERNEL_MODULES = (
     "handwalk.walking.filters",
     "handwalk.walking.tridiagonal",
     "handwalk.walking.zmp",
+    "handwalk.walking.foot_zmp",
     "handwalk.systems.compensator",
     "handwalk.systems.estimator",
 )
