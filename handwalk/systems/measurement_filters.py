@@ -2,12 +2,12 @@
 1 kHz: the feet's tare, the ZMP from the believed soles, and its low-pass,
 in one system.
 
-The three are one LeafSystem because each call from C++ into Python costs
-tens of microseconds in a running Diagram, whatever its arithmetic: as three
-systems they cost six calls a tick, as one three. The math is in
+The three are one LeafSystem because each call from C++ into Python has a
+fixed cost in a running Diagram, whatever its arithmetic: as three systems
+they make six calls a tick, as one three. The math is in
 :mod:`handwalk.walking.filters` (tare, low-pass) and
-:mod:`handwalk.systems.sensors` (the ZMP of the readings); the state (tares,
-sums, filter output) lives in the Context.
+:mod:`handwalk.walking.foot_zmp` (the ZMP of the readings); the state
+(tares, sums, filter output) lives in the Context.
 """
 
 from __future__ import annotations
@@ -20,13 +20,14 @@ from pydrake.systems.framework import LeafSystem
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.model import spec
 from handwalk.systems.sensors import (
+    FOOT_ROWS,
     FT_SENSORS,
     MIN_NORMAL_FORCE_N,
     FootSensorGeometry,
-    foot_sensor_rows,
     unloaded_foot_reading,
+    zmp_of_stacked_readings,
 )
-from handwalk.walking.foot_zmp import geometry_array, zmp_of_feet
+from handwalk.walking.foot_zmp import geometry_array
 from handwalk.walking.filters import low_pass_gain, low_pass_step, tare_accumulate
 
 #: A foot whose reading is within this (N) of the plate's weight, along the
@@ -48,7 +49,7 @@ class MeasuredZmp(LeafSystem):
     Outputs, each from this tick's inputs (no added tick):
 
     - ``p_WZ_xy`` (2, m, world): the ZMP of the tared readings and the
-      believed soles (:func:`~handwalk.systems.sensors.measured_zmp`)
+      believed soles (:func:`~handwalk.walking.foot_zmp.zmp_of_feet`)
       through a first-order low-pass y_k = y_{k−1} + a (u_k − y_{k−1}),
       a = h / (τ + h), delay τ = ``time_constant_s``; the first tick passes
       its input through;
@@ -77,11 +78,9 @@ class MeasuredZmp(LeafSystem):
         self._gain = low_pass_gain(time_constant_s, CONTROL_PERIOD_S)
         self._learns_tare = bool(tare)
         self._min_force = float(min_normal_force)
-        names = [name for name, _, _ in FT_SENSORS]
-        self._rows = tuple(6 * names.index(f"{s}_foot_ft") for s in spec.SIDES)
+        self._rows = (FOOT_ROWS.start, FOOT_ROWS.start + 6)  # the left foot's first row, the right's
         self._geometry = tuple(FootSensorGeometry.from_spec(s) for s in spec.SIDES)
         self._geometry_array = geometry_array(self._geometry)
-        self._feet_rows = foot_sensor_rows()
         n = 6 * len(FT_SENSORS)
         self._raw = self.DeclareVectorInputPort("wrenches", n)
         self._poses = self.DeclareVectorInputPort("sole_poses", 24)
@@ -110,13 +109,15 @@ class MeasuredZmp(LeafSystem):
         """The current tare (24, :data:`FT_SENSORS` order)."""
         return context.get_discrete_state(self._tare).get_value().copy()
 
+    def _tared(self, context) -> np.ndarray:
+        """The readings less the tare (24)."""
+        return self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value()
+
     def _zmp(self, context) -> tuple[np.ndarray, np.ndarray]:
         """p_WZ (3) of the tared readings and the believed soles, and each
         foot's normal force (2)."""
-        tared = self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value()
-        poses = self._poses.Eval(context).reshape(2, 12)
-        p_WZ, normals = np.empty(3), np.empty(2)
-        zmp_of_feet(tared[self._feet_rows].reshape(2, 6), poses, self._geometry_array, self._min_force, p_WZ, normals)
+        p_WZ, _, normals = zmp_of_stacked_readings(self._tared(context), self._poses.Eval(context).reshape(2, 12),
+                                                   self._geometry_array, self._min_force)
         return p_WZ, normals
 
     def _filtered(self, context, p_WZ):
@@ -135,7 +136,7 @@ class MeasuredZmp(LeafSystem):
         output.SetFromVector(self._zmp(context)[1])
 
     def _calc_wrenches(self, context, output):
-        output.SetFromVector(self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value())
+        output.SetFromVector(self._tared(context))
 
     def _update(self, context, discrete_state):
         discrete_state.get_mutable_value(self._y)[:] = self._filtered(context, self._zmp(context)[0])

@@ -559,7 +559,6 @@ class ZmpSensor(LeafSystem):
         self._min_force = float(min_normal_force)
         self._footprints = foot_input == "footprints"
         self._geometry = geometry_array([FootSensorGeometry.from_spec(s) for s in spec.SIDES])
-        self._feet_rows = foot_sensor_rows()
 
         self._wrenches = self.DeclareVectorInputPort("wrenches", 6 * len(FT_SENSORS))
         if self._footprints:
@@ -598,10 +597,8 @@ class ZmpSensor(LeafSystem):
 
     def _zmp(self, context):
         """p_WZ (3), the total normal force and each foot's (2)."""
-        readings = self._wrenches.Eval(context)[self._feet_rows].reshape(2, 6)
-        p_WZ, normals = np.empty(3), np.empty(2)
-        f_z = zmp_of_feet(readings, self._poses(context), self._geometry, self._min_force, p_WZ, normals)
-        return p_WZ, f_z, normals
+        return zmp_of_stacked_readings(self._wrenches.Eval(context), self._poses(context), self._geometry,
+                                       self._min_force)
 
     def _calc_p_WZ(self, context, output):
         output.SetFromVector(self._zmp(context)[0])
@@ -616,7 +613,7 @@ class ZmpSensor(LeafSystem):
         output.SetFromVector(self._zmp(context)[2])
 
 
-def foot_sensor_rows() -> slice:
+def _foot_sensor_rows() -> slice:
     """The rows of the feet's sensors, left then right, in the stacked
     readings (:data:`FT_SENSORS` order): one slice, as the order has them
     side by side."""
@@ -625,6 +622,21 @@ def foot_sensor_rows() -> slice:
     if first[1] != first[0] + 6:
         raise ValueError("the feet's F/T sensors must be side by side, left then right, in FT_SENSORS")
     return slice(first[0], first[0] + 12)
+
+
+#: The feet's rows in the stacked readings: left's six, then right's.
+FOOT_ROWS = _foot_sensor_rows()
+
+
+def zmp_of_stacked_readings(wrenches: np.ndarray, poses: np.ndarray, geometry: np.ndarray,
+                            min_normal_force: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """p_WZ (3, m, world), the total normal force (N) and each foot's (2, N)
+    from the stacked readings ``wrenches`` (24, :data:`FT_SENSORS` order; a
+    fresh array, as a port's Eval gives) and the soles' X_WF ``poses`` (2,
+    12), with the feet's ``geometry`` (:func:`~handwalk.walking.foot_zmp.geometry_array`)."""
+    p_WZ, normals = np.empty(3), np.empty(2)
+    f_z = zmp_of_feet(wrenches[FOOT_ROWS].reshape(2, 6), poses, geometry, min_normal_force, p_WZ, normals)
+    return p_WZ, f_z, normals
 
 
 def _check_period(period_s) -> float:
