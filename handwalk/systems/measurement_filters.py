@@ -24,10 +24,9 @@ from handwalk.systems.sensors import (
     FT_SENSORS,
     MIN_NORMAL_FORCE_N,
     FootSensorGeometry,
-    unloaded_foot_reading,
     zmp_of_stacked_readings,
 )
-from handwalk.walking.foot_zmp import geometry_array
+from handwalk.walking.foot_zmp import geometry_array, plate_wrench_S
 from handwalk.walking.filters import low_pass_gain, low_pass_step, tare_accumulate
 
 #: A foot whose reading is within this (N) of the plate's weight, along the
@@ -79,8 +78,7 @@ class MeasuredZmp(LeafSystem):
         self._learns_tare = bool(tare)
         self._min_force = float(min_normal_force)
         self._rows = (FOOT_ROWS.start, FOOT_ROWS.start + 6)  # the left foot's first row, the right's
-        self._geometry = tuple(FootSensorGeometry.from_spec(s) for s in spec.SIDES)
-        self._geometry_array = geometry_array(self._geometry)
+        self._geometry = geometry_array([FootSensorGeometry.from_spec(s) for s in spec.SIDES])
         n = 6 * len(FT_SENSORS)
         self._raw = self.DeclareVectorInputPort("wrenches", n)
         self._poses = self.DeclareVectorInputPort("sole_poses", 24)
@@ -117,7 +115,7 @@ class MeasuredZmp(LeafSystem):
         """p_WZ (3) of the tared readings and the believed soles, and each
         foot's normal force (2)."""
         p_WZ, _, normals = zmp_of_stacked_readings(self._tared(context), self._poses.Eval(context).reshape(2, 12),
-                                                   self._geometry_array, self._min_force)
+                                                   self._geometry, self._min_force)
         return p_WZ, normals
 
     def _filtered(self, context, p_WZ):
@@ -152,8 +150,8 @@ class MeasuredZmp(LeafSystem):
         counts = discrete_state.get_mutable_value(self._counts)
         since = discrete_state.get_mutable_value(self._unloaded_since)
         t = context.get_time()
-        for k, (row, foot) in enumerate(zip(self._rows, self._geometry)):
-            expected = unloaded_foot_reading(foot, poses[12 * k : 12 * k + 9])
+        for k, row in enumerate(self._rows):
+            expected = plate_wrench_S(self._geometry, k, *poses[12 * k + 6 : 12 * k + 9])
             residual = [r - e for r, e in zip(raw[row : row + 6], expected)]
             if abs(residual[5] - tare[row + 5]) >= UNLOADED_N:
                 since[k] = math.inf

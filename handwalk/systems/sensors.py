@@ -81,7 +81,6 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import Adder, Demultiplexer, MatrixGain
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
-from handwalk.constants import GRAVITY
 from handwalk.kinematics.attitude import quaternion_exp, quaternion_multiply
 from handwalk.model import spec
 from handwalk.model.plant import SimulatedRobot
@@ -345,22 +344,6 @@ def measured_zmp(
     f_z = zmp_of_feet(readings, c_array(np.hstack([rotations, positions])), geometry_array(feet),
                       float(min_normal_force), p_WZ, normals)
     return p_WZ, f_z, normals.tolist()
-
-
-def _plate_weight_S(foot: FootSensorGeometry, r20: float, r21: float, r22: float) -> tuple[float, ...]:
-    """The weight (N) of the plate below a foot sensor, in S, from the z row
-    of R_WF: R_SW (0, 0, −m g) = −m g (r20, r21, r22), S parallel to F."""
-    mg = foot.plate_mass * GRAVITY
-    return -mg * r20, -mg * r21, -mg * r22
-
-
-def unloaded_foot_reading(foot: FootSensorGeometry, R_WF) -> tuple[float, ...]:
-    """What a foot sensor reads, [τ; f] in S (N·m; N), when the foot is in
-    the air at rest: the weight of the plate below it, from the sole
-    orientation R_WF (nine floats, row-major; S parallel to F)."""
-    g0, g1, g2 = _plate_weight_S(foot, R_WF[6], R_WF[7], R_WF[8])
-    c0, c1, c2 = foot.p_SPcm
-    return (c1 * g2 - c2 * g1, c2 * g0 - c0 * g2, c0 * g1 - c1 * g0, g0, g1, g2)
 
 
 # ---------------------------------------------------------------------------

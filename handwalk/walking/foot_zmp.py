@@ -1,5 +1,6 @@
 """The ZMP of the feet's F/T readings and the soles' poses: one compiled
-kernel, shared by the ZMP sensor and the controllers' measured ZMP.
+kernel, shared by the ZMP sensor and the controllers' measured ZMP, and the
+plate's own reading that both it and the feet's tare remove.
 
 For each foot, with S its sensor frame (parallel to the sole frame F and
 straight above Fo) and the plate below the sensor of mass m at p_SPcm:
@@ -36,6 +37,18 @@ def geometry_array(feet) -> np.ndarray:
 
 
 @kernel
+def plate_wrench_S(geometry, k, r20, r21, r22):
+    """What foot k's sensor reads, [τ; f] in S (N·m; N), of the plate below
+    it alone (a foot in the air at rest): its weight R_SW (0, 0, −m g) =
+    −m g (r20, r21, r22), from the z row of the sole's R_WF (S parallel to
+    F), and that weight's moment p_SPcm × f about So."""
+    mg = geometry[k, 1] * GRAVITY
+    g0, g1, g2 = -mg * r20, -mg * r21, -mg * r22
+    c0, c1, c2 = geometry[k, 2], geometry[k, 3], geometry[k, 4]
+    return c1 * g2 - c2 * g1, c2 * g0 - c0 * g2, c0 * g1 - c1 * g0, g0, g1, g2
+
+
+@kernel
 def zmp_of_feet(readings, poses, geometry, min_normal_force, p_WZ, normals):
     """The ZMP (module docstring) of n feet.
 
@@ -56,11 +69,9 @@ def zmp_of_feet(readings, poses, geometry, min_normal_force, p_WZ, normals):
         r20, r21, r22 = poses[k, 6], poses[k, 7], poses[k, 8]
         p0, p1, p2 = poses[k, 9], poses[k, 10], poses[k, 11]
         # 1. The ground's wrench on the foot: the reading minus the plate's weight.
-        mg = geometry[k, 1] * GRAVITY
-        g0, g1, g2 = -mg * r20, -mg * r21, -mg * r22
-        c0, c1, c2 = geometry[k, 2], geometry[k, 3], geometry[k, 4]
+        w0, w1, w2, g0, g1, g2 = plate_wrench_S(geometry, k, r20, r21, r22)
         f0, f1, f2 = f0 - g0, f1 - g1, f2 - g2
-        t0, t1, t2 = t0 - (c1 * g2 - c2 * g1), t1 - (c2 * g0 - c0 * g2), t2 - (c0 * g1 - c1 * g0)
+        t0, t1, t2 = t0 - w0, t1 - w1, t2 - w2
         normals[k] = f2
         # 2. About Fo: p_FS × f = (-d f_y, d f_x, 0).
         d = geometry[k, 0]
@@ -90,9 +101,10 @@ def zmp_of_feet(readings, poses, geometry, min_normal_force, p_WZ, normals):
 
 
 def warm_up() -> None:
-    """Compile (or load) this module's kernel."""
+    """Compile (or load) this module's kernels."""
     poses = np.zeros((2, 12))
     poses[:, [0, 4, 8]] = 1.0
     readings = np.zeros((2, 6))
     readings[:, 5] = 300.0
     zmp_of_feet(readings, poses, np.ones((2, 5)), 10.0, np.empty(3), np.empty(2))
+    plate_wrench_S(np.ones((2, 5)), 0, 0.0, 0.0, 1.0)
