@@ -8,14 +8,16 @@ Floating point stays IEEE (no ``fastmath``): a compiled kernel computes what
 its source says, operation by operation.
 
 The cache. numba checks a cached kernel against its own source file only,
-not against the kernels it calls in other modules: a kernel edited in one
-module would leave stale machine code in every cached caller. So the cache
-lives in a folder named by a digest of every source file that defines a
-kernel, ``~/.cache/handwalk/kernels-<digest>`` (``$XDG_CACHE_HOME`` is
-honoured, ``$NUMBA_CACHE_DIR`` overrides it all): any change to a kernel
-compiles them all afresh, once. ``python -m handwalk.util.jit`` compiles every
+not against the kernels it calls in other modules nor the module globals it
+bakes into its machine code (:data:`handwalk.constants.GRAVITY`, say): an
+edit elsewhere would leave stale machine code in every cached kernel. So the
+cache lives in a folder named by a digest of every handwalk source file,
+``~/.cache/handwalk/kernels-<digest>`` (``$XDG_CACHE_HOME`` is honoured,
+``$NUMBA_CACHE_DIR`` overrides it all): any change to the source compiles
+the kernels afresh, once. ``python -m handwalk.util.jit`` compiles every
 kernel ahead of time, which a fresh install's first run would otherwise do
-on first use; :func:`compile_all` reports how long it took.
+on first use; :func:`compile_all` reports how long it took and marks the
+folder complete.
 """
 
 from __future__ import annotations
@@ -35,19 +37,12 @@ os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-#: What marks a kernel in a handwalk source file.
-KERNEL_MARK = "@kernel\n"
-
-
 def kernel_sources_digest() -> str:
-    """A digest of every handwalk source file that defines a kernel, and of
-    the numba version."""
+    """A digest of every handwalk source file and of the numba version."""
     root = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256(numba.__version__.encode())
     for path in sorted(root.rglob("*.py")):
-        text = path.read_bytes()
-        if KERNEL_MARK.encode() in text:
-            digest.update(path.relative_to(root).as_posix().encode() + b"\0" + text)
+        digest.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()[:16]
 
 
@@ -59,7 +54,11 @@ def kernel_cache_dir() -> Path:
     return base / "handwalk" / f"kernels-{kernel_sources_digest()}"
 
 
-numba.config.CACHE_DIR = str(kernel_cache_dir())
+#: This install's kernel cache, named once per process.
+CACHE_DIR = kernel_cache_dir()
+numba.config.CACHE_DIR = str(CACHE_DIR)
+#: The file :func:`compile_all` leaves in :data:`CACHE_DIR` once every kernel is in it.
+COMPLETE_MARK = "complete"
 
 #: The decorator of every compiled kernel.
 kernel = functools.partial(numba.njit, cache=True, nogil=True)
@@ -102,8 +101,9 @@ def c_array(values, dtype=float) -> np.ndarray:
 
 
 def kernels_cached() -> bool:
-    """Whether this install's kernels have been compiled (some are cached)."""
-    return any(kernel_cache_dir().rglob("*.nbi"))
+    """Whether this install's kernels have all been compiled: a compile cut
+    short leaves no mark, so the next one says it compiles."""
+    return (CACHE_DIR / COMPLETE_MARK).exists()
 
 
 def warm_up() -> None:
@@ -117,8 +117,10 @@ def compile_all() -> float:
     start = time.perf_counter()
     for name in KERNEL_MODULES:
         importlib.import_module(name).warm_up()
+    CACHE_DIR.mkdir(parents=True, exist_ok=True)
+    (CACHE_DIR / COMPLETE_MARK).touch()
     return time.perf_counter() - start
 
 
 if __name__ == "__main__":
-    print(f"handwalk kernels ready in {compile_all():.1f} s ({kernel_cache_dir()})")
+    print(f"handwalk kernels ready in {compile_all():.1f} s ({CACHE_DIR})")
