@@ -37,10 +37,10 @@ constant τ = h / K (0.4 s for σ_g = 5 mrad/s, σ_m = 2 mrad at 1 kHz). A
 constant gyro bias b would leave a steady error b τ, which is why τ stays
 bounded (:data:`MAX_TIME_CONSTANT_S`).
 
-Quaternions are (w, x, y, z) tuples of plain floats. Each function is a
-compiled kernel on float tuples (``quat_*``, :func:`attitude_kernel`), which
-the 1 kHz estimator's compiled tick calls, with a Python adapter that takes
-any sequence.
+Quaternions are (w, x, y, z) tuples of plain floats. The functions the
+1 kHz estimator's compiled tick calls are compiled kernels on float tuples
+(``quat_*``, :func:`attitude_kernel`), with Python adapters that take any
+sequence.
 """
 
 from __future__ import annotations
@@ -117,14 +117,6 @@ def quat_log(q):
     return (s * x, s * y, s * z)
 
 
-def quaternion_normalized(q) -> tuple[float, float, float, float]:
-    """q / |q|; raises ValueError for a zero or non-finite quaternion."""
-    q = floats(q)
-    if not quat_is_normalizable(q):
-        raise ValueError(f"not a quaternion of finite, non-zero norm: {q!r}")
-    return quat_normalized(q)
-
-
 @kernel
 def quat_is_normalizable(q):
     """Whether the 4-tuple q has a finite, non-zero norm."""
@@ -135,8 +127,8 @@ def quat_is_normalizable(q):
 
 @kernel
 def quat_normalized(q):
-    """:func:`quaternion_normalized` of a 4-tuple whose norm is finite and
-    non-zero (:func:`quat_is_normalizable`), compiled."""
+    """q / |q| of a 4-tuple whose norm is finite and non-zero
+    (:func:`quat_is_normalizable`)."""
     w, x, y, z = q
     n = math.sqrt(w * w + x * x + y * y + z * z)
     return (w / n, x / n, y / n, z / n)
@@ -225,4 +217,3 @@ def attitude_kernel(q_previous, w_previous, w, q_measured, gain, dt):
 def warm_up() -> None:
     """Compile (or load) this module's kernels."""
     attitude_step((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), 0.5, 0.001)
-    quaternion_normalized((1.0, 0.0, 0.0, 0.0))

@@ -27,9 +27,9 @@ over. White noise of σ per tick averages down to σ/√n over n ticks of
 double support (the filtered attitude's error, correlated over its time
 constant, does not average further).
 
-Poses are plain floats: rotations as nine floats, row-major. Each function
-is a compiled kernel (``*_kernel``), which the 1 kHz estimator's compiled
-tick calls, with a Python adapter that takes any sequence.
+Poses are plain floats: rotations as nine floats, row-major. The functions
+the 1 kHz estimator's compiled tick calls are compiled kernels
+(``*_kernel``), each with a Python adapter that takes any sequence.
 """
 
 from __future__ import annotations
@@ -120,20 +120,16 @@ def mean_pose(total, count: float) -> tuple[tuple[float, ...], tuple[float, floa
 def mean_pose_kernel(total, count):
     """:func:`mean_pose` of the 12-array ``total``, compiled (count >= 1)."""
     k = 1.0 / count
-    R = orthonormalized_kernel((k * total[0], k * total[1], k * total[2], k * total[3], k * total[4],
+    R = orthonormalized((k * total[0], k * total[1], k * total[2], k * total[3], k * total[4],
                                 k * total[5], k * total[6], k * total[7], k * total[8]))
     return R, (k * total[9], k * total[10], k * total[11])
 
 
-def orthonormalized(R) -> tuple[float, ...]:
-    """The rotation nearest a near-rotation R (nine floats), to first order:
-    Gram–Schmidt on its first two columns, the third their cross product."""
-    return orthonormalized_kernel(floats(R))
-
-
 @kernel
-def orthonormalized_kernel(R):
-    """:func:`orthonormalized` of a 9-tuple, compiled."""
+def orthonormalized(R):
+    """The rotation nearest a near-rotation R (a 9-tuple, row-major), to
+    first order: Gram–Schmidt on its first two columns, the third their
+    cross product."""
     r00, r01, _, r10, r11, _, r20, r21, _ = R
     n = math.sqrt(r00 * r00 + r10 * r10 + r20 * r20)
     if not (n > 0.0 and math.isfinite(n)):
@@ -366,4 +362,3 @@ def warm_up() -> None:
                ([0.0] * 12,) * 2, (0.0, 0.0), (0.0, 0.0, 1.0, 0.0))
     support_after("l", (True, True), 300.0, 300.0, 150.0, 25.0)
     quaternion_rotation((1.0, 0.0, 0.0, 0.0))
-    orthonormalized(eye)

@@ -164,9 +164,7 @@ def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel,
         for i in range(3):
             a_WT[i] = R_WT[3 * i] * accel[0] + R_WT[3 * i + 1] * accel[1] + R_WT[3 * i + 2] * accel[2]
         a_WT[2] -= GRAVITY
-    tracked = pose[9:12].copy()
-    alpha_beta_kernel(tracked, velocity, np.array([p_WT[0], p_WT[1], p_WT[2]]), a_WT, dt, alpha, beta)
+    alpha_beta_kernel(pose[9:12], velocity, np.array([p_WT[0], p_WT[1], p_WT[2]]), a_WT, dt, alpha, beta)
     for i in range(9):
         pose[i] = R_WT[i]
-    pose[9:12] = tracked
     return TICK_OK

@@ -151,7 +151,6 @@ class WholeBody:
                 r = c_links[k] - com
                 inertia += I_L + m[k] * (r @ r * np.eye(3) - np.outer(r, r))
             out.append(_Body(mass=float(M), com=com, inertia=inertia, **d))
-        self.bodies = tuple(out)
         self.num_bodies = len(out)
         self.mass = np.array([b.mass for b in out])
         self.total_mass = float(self.mass.sum())
@@ -188,14 +187,6 @@ class WholeBody:
         frame: ``(index, R_BL (3, 3), p_BL (3,))``."""
         i = self.tree.names.index(link)
         return int(self._link_body[i]), self._R_BL[i].copy(), self._p_BL[i].copy()
-
-    def body_of_joint(self, joint_col: int) -> tuple[int, int]:
-        """The body moved by the actuated joint in column ``joint_col``
-        (actuator order) and its axis index (0/1/2 for x/y/z, 3 prismatic)."""
-        for b, body in enumerate(self.bodies):
-            if body.joint_col == joint_col:
-                return b, body.axis
-        raise ValueError(f"no body is moved by joint column {joint_col}")
 
     def bodies_from_links(self, R_WL: np.ndarray, p_WL: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Body-frame poses, time last, from link poses ``(N, L, 3, 3)``,
