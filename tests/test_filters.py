@@ -12,6 +12,7 @@ import pytest
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RollPitchYaw, RotationMatrix
 
+from handwalk.constants import GRAVITY
 from handwalk.kinematics.attitude import (
     MAX_TIME_CONSTANT_S,
     attitude_error_std,
@@ -287,12 +288,13 @@ def test_foot_tare_learns_the_offset_in_the_air_and_keeps_it_when_loaded():
 
 @pytest.mark.parametrize("tare", [False, True])
 def test_measured_zmp_is_the_sensor_zmp_through_the_low_pass(tare):
-    """Fed random foot readings (both feet loaded, on soles 0.2 m apart and
-    turned), the system's ``p_WZ`` is :func:`measured_zmp` of the readings
-    less the tare, its ``foot_normal_forces`` that function's, and its
-    ``p_WZ_xy`` the low-pass of ``p_WZ``: this tick's input through the
-    recursion (no added tick), the first tick's passed through. With both
-    feet loaded the tare never learns, so it stays zero."""
+    """On soles 0.2 m apart and turned, the left foot first hangs in the air
+    for 0.2 s reading its plate's weight plus a seeded offset (which a tare
+    learns, and without one does not), then both feet stand on seeded random
+    readings. Standing, the system's ``p_WZ`` is :func:`measured_zmp` of the
+    readings less the tare, its ``foot_normal_forces`` that function's, and
+    its ``p_WZ_xy`` the low-pass of ``p_WZ``: this tick's input through the
+    recursion (no added tick), the first tick's passed through."""
     zmp = MeasuredZmp(0.004, tare=tare)
     context = zmp.CreateDefaultContext()
     rng = np.random.default_rng(36)
@@ -303,20 +305,43 @@ def test_measured_zmp_is_the_sensor_zmp_through_the_low_pass(tare):
     feet = [FootSensorGeometry.from_spec(s) for s in ("l", "r")]
     names = [name for name, _, _ in FT_SENSORS]
     rows = [6 * names.index(f"{s}_foot_ft") for s in ("l", "r")]
+    # The left foot in the air: its plate's weight (the soles are level) plus an offset.
+    weight = np.array([0.0, 0.0, -feet[0].plate_mass * GRAVITY])
+    offset = rng.normal(0.0, [0.15, 0.15, 0.15, 3.0, 3.0, 3.0])
+    hanging = np.zeros(24)
+    hanging[rows[0] : rows[0] + 6] = np.concatenate([np.cross(feet[0].p_SPcm, weight), weight]) + offset
+    hanging[rows[1] + 5] = 500.0
     expected = None
-    for k in range(50):
+
+    def tick(k):
+        # The low-pass of the system's own p_WZ; then the update.
+        nonlocal expected
+        context.SetTime(k * H)
+        u = zmp.GetOutputPort("p_WZ").Eval(context)[:2]
+        expected = u if expected is None else expected + zmp.gain * (u - expected)
+        np.testing.assert_allclose(zmp.GetOutputPort("p_WZ_xy").Eval(context), expected, rtol=1e-13, atol=1e-15)
+        context.SetDiscreteState(zmp.EvalUniquePeriodicDiscreteUpdate(context))
+
+    zmp.GetInputPort("wrenches").FixValue(context, hanging)
+    for k in range(200):
+        tick(k)
+    learnt = zmp.tare(context)
+    if tare:
+        np.testing.assert_allclose(learnt[rows[0] : rows[0] + 6], offset, rtol=1e-9, atol=1e-12)
+    else:
+        assert not np.any(learnt)
+    for k in range(200, 250):
         raw = rng.normal(0.0, 5.0, 24)
         for row in rows:
             raw[row + 5] = rng.uniform(200.0, 400.0)
         zmp.GetInputPort("wrenches").FixValue(context, raw)
         context.SetTime(k * H)
-        u, _, normals = measured_zmp([raw[r : r + 6] for r in rows], R, p, feet)
+        tared = raw - learnt
+        u, _, normals = measured_zmp([tared[r : r + 6] for r in rows], R, p, feet)
         np.testing.assert_allclose(zmp.GetOutputPort("p_WZ").Eval(context), u, rtol=1e-14, atol=1e-15)
         np.testing.assert_allclose(zmp.GetOutputPort("foot_normal_forces").Eval(context), normals, rtol=1e-14)
-        expected = u[:2] if expected is None else expected + zmp.gain * (u[:2] - expected)
-        np.testing.assert_allclose(zmp.GetOutputPort("p_WZ_xy").Eval(context), expected, rtol=1e-13, atol=1e-15)
-        context.SetDiscreteState(zmp.EvalUniquePeriodicDiscreteUpdate(context))
-    assert not np.any(zmp.tare(context))
+        tick(k)
+    np.testing.assert_array_equal(zmp.tare(context), learnt)  # standing, the tare holds
 
 
 def test_the_start_up_gain_averages_the_first_readings():

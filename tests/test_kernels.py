@@ -1,12 +1,13 @@
 """The compiled kernels compute what their source says.
 
 Each kernel is also run as the plain Python function it is compiled from
-(numba's ``py_func``, the reference implementation) on seeded random inputs,
-and the two must agree to rounding: the compiler keeps IEEE arithmetic
-(no fastmath), so the only differences are the last bits of the library's
-transcendental functions, which an iteration can carry along but not grow
-beyond its own conditioning. The tolerances are a few hundred ulps of the
-results' scale.
+(numba's ``py_func``, the reference implementation; the kernels it calls
+stay compiled) on seeded random inputs, and the two must agree to rounding:
+the compiler keeps IEEE arithmetic (no fastmath), so the only differences
+are the last bits of the library's transcendental functions, which an
+iteration can carry along but not grow beyond its own conditioning. The
+tolerance, 1e-12 of the results' scale (some thousands of ulps), leaves
+room for that and no more.
 """
 
 from __future__ import annotations

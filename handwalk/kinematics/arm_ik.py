@@ -126,7 +126,8 @@ __all__ = [
 #: point with the arm straight. Divides the linear rows of J and dx.
 TASK_LENGTH = spec.UPPER_ARM + spec.FOREARM + spec.WRIST_TO_TCP
 
-#: Added to λ² always, so that an exactly singular J Jᵀ still factors.
+#: Added to λ² below the damping onset, so that an exactly singular J Jᵀ
+#: still factors.
 _EPS_DAMPING = 1e-12
 #: A joint this close to a limit (rad), or beyond it, counts as at the limit.
 _AT_LIMIT_TOL = 1e-6
@@ -281,7 +282,7 @@ class ArmIkBatchSolution:
 class _ArmModel:
     """The arm chain reduced to what the kernel needs (every joint axis is
     ± a coordinate axis of its frame, the tip frame parallel to the last
-    joint frame) and the joint limits, as arrays and as lists."""
+    joint frame), the joint limits and the velocity limits (arrays)."""
 
     chain: chain.AxisChain
     lower: np.ndarray
@@ -413,8 +414,8 @@ def _damped_factor(J, prm, L):
     and return w = √det(J Jᵀ) (0 where J Jᵀ is numerically singular).
 
     J# = Jᵀ (J Jᵀ + λ² I)⁻¹ with λ² = λ_max² (1 − w / w₀)² below the onset
-    w₀ and 0 above it (plus a floor of 1e-12 there, so that an exactly
-    singular J still factors): above the onset J# b is the minimum-norm
+    w₀, plus :data:`_EPS_DAMPING` so that an exactly singular J still
+    factors, and 0 above it: above the onset J# b is the minimum-norm
     solution of J y = b."""
     A = np.empty((6, 6))
     for r in range(6):

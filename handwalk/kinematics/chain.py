@@ -1,4 +1,5 @@
-"""Forward kinematics of the humanoid in plain numpy, vectorized.
+"""Forward kinematics of the humanoid: vectorized numpy, and the compiled
+axis-chain kernel (:func:`axis_chain_frames`) of the arm and leg chains.
 
 The controllers' fast kinematics: serial chains (torso to hand, torso to sole)
 for the IK, and the whole tree for the multibody ZMP. Everything is computed

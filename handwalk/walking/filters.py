@@ -3,8 +3,10 @@ low-pass (the measured ZMP, the arms' velocity feed-forward), the
 steady-state Kalman (alpha-beta) tracker of a position (the dead-reckoned
 torso) and the running-mean tare of a force sensor.
 
-All are plain functions on plain floats; the systems that call them at
-1 kHz keep their state in the Context.
+The low-pass and the tare are plain functions on plain floats; the
+tracker's step is a compiled kernel on arrays (:func:`alpha_beta_kernel`)
+behind a float adapter. The systems that call them at 1 kHz keep their
+state in the Context.
 
 First-order low-pass
 --------------------
