@@ -30,15 +30,14 @@ READJUST_MARGIN_S = 0.02
 @dataclasses.dataclass(frozen=True)
 class AdjustmentMemory(CopiesAsItself):
     """The abstract state: the source plan last seen, the plan passed on,
-    each foot's shift from the list (m, world) and the walk's shift (m),
-    the two shifts as they were when the source plan arrived (what a
-    re-adjustment starts from), and how many plans moved a foot."""
+    each foot's shift from the list (m, world), and the feet's and the
+    walk's shifts as they were when the source plan arrived (what a
+    re-adjustment starts from). The walk's shift and the number of plans
+    that moved a foot are the discrete state behind ``adjustment``."""
 
     source: StepPlan
     plan: StepPlan
     foot_shift: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
-    walk_shift: tuple[float, float] = (0.0, 0.0)
-    adjustments: int = 0
     start_foot_shift: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
     start_walk_shift: tuple[float, float] = (0.0, 0.0)
 
@@ -69,8 +68,8 @@ class StepAdjustment(LeafSystem):
         self.DeclareAbstractOutputPort(
             "step_plan", lambda: Value[object](initial_plan), self._calc_plan, prerequisites_of_calc=ticket
         )
-        # The adjustment is kept beside the memory as discrete state, so that
-        # its port (logged every tick) is a state port, not a Python call.
+        # [walk shift x, y; adjusted plans] as discrete state, so that its
+        # port (logged every tick) is a state port, not a Python call.
         self._adjustment = self.DeclareDiscreteState(3)
         self.DeclareStateOutputPort("adjustment", self._adjustment)
         self.DeclarePeriodicUnrestrictedUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
@@ -78,6 +77,8 @@ class StepAdjustment(LeafSystem):
     def _update(self, context, state):
         source = self._source.Eval(context)
         memory = context.get_abstract_state(self._memory).get_value()
+        x, y, count = context.get_discrete_state(self._adjustment).get_value().tolist()
+        walk_shift, adjustments = (x, y), int(count)
         if source is memory.source or source == memory.source:
             # Outside the step's double support, every tick returns here,
             # before reading the compensator.
@@ -86,30 +87,27 @@ class StepAdjustment(LeafSystem):
             error = tuple(self._error.Eval(context).tolist())
             start = {"l": memory.start_foot_shift[0], "r": memory.start_foot_shift[1]}
             again = readjusted_plan(source, context.get_time(), start, memory.start_walk_shift,
-                                    memory.walk_shift, error, self._limits, READJUST_MARGIN_S)
+                                    walk_shift, error, self._limits, READJUST_MARGIN_S)
             if again is not None:
                 plan, shifts, walk = again
-                self._remember(state, dataclasses.replace(
-                    memory, plan=plan, foot_shift=(shifts["l"], shifts["r"]), walk_shift=walk,
-                    adjustments=memory.adjustments + 1))
+                self._remember(state, dataclasses.replace(memory, plan=plan, foot_shift=(shifts["l"], shifts["r"])),
+                               walk, adjustments + 1)
                 return EventStatus.Succeeded()
             return EventStatus.DidNothing()
         if not isinstance(source, StepPlan):
             raise ValueError(f"step_plan must carry a StepPlan, got {type(source).__name__}")
         shifts = {"l": memory.foot_shift[0], "r": memory.foot_shift[1]}
         error = tuple(self._error.Eval(context).tolist())
-        plan, new_shifts, walk = adjust_plan(source, shifts, memory.walk_shift, error, self._limits)
-        moved = walk != memory.walk_shift
-        self._remember(state, AdjustmentMemory(
-            source, plan, (new_shifts["l"], new_shifts["r"]), walk, memory.adjustments + int(moved),
-            memory.foot_shift, memory.walk_shift,
-        ))
+        plan, new_shifts, walk = adjust_plan(source, shifts, walk_shift, error, self._limits)
+        moved = walk != walk_shift
+        self._remember(state, AdjustmentMemory(source, plan, (new_shifts["l"], new_shifts["r"]),
+                                               memory.foot_shift, walk_shift),
+                       walk, adjustments + int(moved))
         return EventStatus.Succeeded()
 
-    def _remember(self, state, memory: AdjustmentMemory) -> None:
+    def _remember(self, state, memory: AdjustmentMemory, walk_shift, adjustments: int) -> None:
         state.get_mutable_abstract_state(self._memory).set_value(memory)
-        state.get_mutable_discrete_state(self._adjustment).SetFromVector(
-            [*memory.walk_shift, float(memory.adjustments)])
+        state.get_mutable_discrete_state(self._adjustment).SetFromVector([*walk_shift, float(adjustments)])
 
     def _calc_plan(self, context, output):
         output.set_value(context.get_abstract_state(self._memory).get_value().plan)
