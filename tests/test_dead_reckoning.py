@@ -13,7 +13,6 @@ from handwalk.kinematics.dead_reckoning import (
     mean_pose,
     place_feet,
     sole_in_torso,
-    sole_in_torso_scalar,
     sole_in_world,
     support_after,
     torso_from_sole,
@@ -22,10 +21,10 @@ from handwalk.model import robot
 
 
 def test_the_estimators_leg_kinematics_is_the_chains():
-    """The estimator's sole pose (the compiled axis-chain kernel on floats)
-    equals the serial chain's product of rigid transforms (checked against
-    Drake in test_chain), to rounding, over the joint range and beyond, for
-    both legs."""
+    """The estimator's sole pose (the compiled axis-chain kernel, which its
+    tick runs) equals the serial chain's product of rigid transforms
+    (checked against Drake in test_chain), to rounding, over the joint range
+    and beyond, for both legs."""
     from handwalk.kinematics.chain import leg_chain
 
     rng = np.random.default_rng(12)
@@ -33,8 +32,8 @@ def test_the_estimators_leg_kinematics_is_the_chains():
         for _ in range(200):
             q = rng.uniform(-2.0, 2.0, 6)
             R_TS, p_TS = leg_chain(side).forward(q)
-            R9, p = sole_in_torso_scalar(side, q.tolist())
-            np.testing.assert_allclose(np.reshape(R9, (3, 3)), R_TS, rtol=0, atol=1e-14)
+            R, p = sole_in_torso(side, q)
+            np.testing.assert_allclose(R, R_TS, rtol=0, atol=1e-14)
             np.testing.assert_allclose(p, p_TS, rtol=0, atol=1e-14)
 
 

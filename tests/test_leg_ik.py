@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from handwalk.kinematics import chain
-from handwalk.kinematics.leg_ik import hip_centre, solve_leg_ik, solve_leg_ik_scalar
+from handwalk.kinematics.leg_ik import hip_centre, solve_leg_ik
 from handwalk.kinematics.rotations import rot_x, rot_y, rot_z
 from handwalk.model import robot, spec
 from handwalk.model.plant import make_nominal_model
@@ -161,23 +161,6 @@ def test_non_finite_target_is_unreachable_and_finite(bad):
     assert not one.reachable and (one.q == 0.0).all()
 
 
-@pytest.mark.parametrize("side", SIDES)
-def test_plain_float_entry_point_matches_the_array_one(side):
-    """solve_leg_ik_scalar gives solve_leg_ik's angles and reachability, and
-    None (nothing to command) for a target that is not finite."""
-    q = _random_leg_angles(side, 30, seed=16)
-    R_TF, p_TF = chain.leg_chain(side).forward(q)
-    p_TF[-1] += [0.0, 0.0, -1.0]  # one unreachable sample
-    for R, p in zip(R_TF, p_TF):
-        one = solve_leg_ik(side, R, p)
-        angles, reachable = solve_leg_ik_scalar(side, R.ravel().tolist(), p.tolist())
-        np.testing.assert_array_equal(angles, one.q)
-        assert reachable == bool(one.reachable)
-    assert not reachable
-    assert solve_leg_ik_scalar(side, [np.nan] + [0.0] * 8, [0.0, 0.0, -0.6]) is None
-    assert solve_leg_ik_scalar(side, np.eye(3).ravel().tolist(), [0.0, np.inf, -0.6]) is None
-
-
 def test_bad_arguments_raise_value_error():
     """Bad sides and shapes are caught with a one-line ValueError."""
     with pytest.raises(ValueError, match="side"):
@@ -186,14 +169,10 @@ def test_bad_arguments_raise_value_error():
         solve_leg_ik("l", np.eye(4), np.zeros(3))
     with pytest.raises(ValueError, match="broadcast"):
         solve_leg_ik("l", np.zeros((4, 3, 3)), np.zeros((5, 3)))
-    with pytest.raises(ValueError, match="side"):
-        solve_leg_ik_scalar("left", [1.0, 0, 0, 0, 1, 0, 0, 0, 1], [0.0, 0.0, -0.6])
-    with pytest.raises(ValueError, match="rotation"):
-        solve_leg_ik_scalar("l", [1.0, 0, 0], [0.0, 0.0, -0.6])
 
 
 def test_float_leg_chain_matches_the_array_chain():
-    """The plain-float forward kinematics used at 1 kHz equals Chain.forward."""
+    """The axis-chain kernel that the 1 kHz ticks run equals Chain.forward."""
     from handwalk.kinematics.chain import leg_axis_chain, leg_chain
 
     rng = np.random.default_rng(5)

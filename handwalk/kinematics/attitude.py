@@ -47,17 +47,11 @@ from __future__ import annotations
 
 import math
 
-from handwalk.util.jit import kernel
+from handwalk.util.jit import floats, kernel
 
 #: The filter's time constant h/K never exceeds this (s): it bounds the
 #: error a gyro bias or an integration error can build up.
 MAX_TIME_CONSTANT_S = 2.0
-
-
-def floats(values) -> tuple[float, ...]:
-    """``values`` as a tuple of Python floats: the one argument type the
-    compiled kernels here are specialized for."""
-    return tuple(map(float, values))
 
 
 def quaternion_multiply(a, b) -> tuple[float, float, float, float]:

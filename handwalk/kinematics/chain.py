@@ -229,6 +229,14 @@ class AxisChain:
     def size(self) -> int:
         return int(self.axis.shape[0])
 
+    @staticmethod
+    def stacked(chains) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The axes, signs, offsets and tips of equally long ``chains``
+        stacked along a first axis (one row per chain), for a kernel that
+        runs them side by side."""
+        return (np.stack([c.axis for c in chains]), np.stack([c.axis_sign for c in chains]),
+                np.stack([c.offsets for c in chains]), np.stack([c.p_tip for c in chains]))
+
     def frames(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:func:`axis_chain_frames` at ``q``: R (nine, row-major), p (3,),
         the joint axes and the joint origins (n, 3), all in the base frame."""
@@ -243,12 +251,6 @@ class AxisChain:
         of joint angles."""
         R, p, _, _ = self.frames(q)
         return R.reshape(3, 3), p
-
-    def forward_floats(self, q) -> tuple[tuple[float, ...], tuple[float, float, float]]:
-        """:meth:`forward_one` as plain floats: R (nine, row-major) and p
-        (three), for callers that go on computing on floats."""
-        R, p, _, _ = self.frames(q)
-        return tuple(R.tolist()), tuple(p.tolist())
 
 
 def warm_up() -> None:

@@ -38,10 +38,9 @@ import math
 
 import numpy as np
 
-from handwalk.kinematics.attitude import floats
 from handwalk.kinematics.chain import leg_axis_chain
 from handwalk.kinematics.ground import lay_on_plane_kernel
-from handwalk.util.jit import kernel
+from handwalk.util.jit import floats, kernel
 
 
 def torso_from_sole(R_WT, p_WS, p_TS) -> tuple[float, float, float]:
@@ -218,11 +217,6 @@ def quaternion_rotation_kernel(wxyz):
         xy + wz, 1.0 - xx - zz, yz - wx,
         xz - wy, yz + wx, 1.0 - xx - yy,
     )
-
-
-def sole_in_torso_scalar(side: str, leg_angles) -> tuple[tuple[float, ...], tuple[float, float, float]]:
-    """:func:`sole_in_torso` on plain floats: R_TS (nine) and p_TS (three)."""
-    return leg_axis_chain(side).forward_floats(leg_angles)
 
 
 def torso_position_noise(encoder_sigma: float, leg_angles, side: str = "l") -> float:

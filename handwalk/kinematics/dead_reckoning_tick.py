@@ -116,7 +116,6 @@ def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel,
     floor = (ground[0], ground[1], ground[2], ground[3])
     p_WT, anchor = place_feet_kernel(R_WT, soles_R, soles_p, was_left, was_right, left, right, k, poses, fixed,
                                      sums.reshape((2, 12)), counts, floor, True)
-    _footprints(poses, footprints)
 
     # 4. The ground plane: the mean over the first stance (until a foot first
     #    lifts) of the plane through the anchor sole, its normal from this
@@ -153,9 +152,9 @@ def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel,
                         poses[j, i] = R_j[i]
                     for i in range(3):
                         poses[j, 9 + i] = p_j[i]
-                _footprints(poses, footprints)
         elif (left or right) and both_stood[0] > 0.0:
             ground_count[0] = -1.0  # a step began: held from now on
+    _footprints(poses, footprints)
 
     # 5. The torso position's tracker, predicting with the accelerometer
     #    (a_WT = R_WT f_I + g: the specific force in world, gravity added back).

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from handwalk.util.jit import kernel
+from handwalk.util.jit import floats, kernel
 
 #: The level floor z = 0.
 LEVEL_GROUND = (0.0, 0.0, 1.0, 0.0)
@@ -48,7 +48,7 @@ def mean_plane(total, count: float) -> tuple[float, float, float, float]:
     normals are close, as the same floor seen over many ticks)."""
     if not count >= 1.0:
         raise ValueError(f"a mean needs at least one plane, got {count!r}")
-    t = tuple(map(float, total))
+    t = floats(total)
     return mean_plane_kernel(t[0], t[1], t[2], t[3], float(count))
 
 
@@ -63,7 +63,7 @@ def mean_plane_kernel(s0, s1, s2, s3, count):
 def level_within(plane, angle_rad: float) -> tuple[float, float, float, float]:
     """``plane`` itself, or the level plane at its height under the origin
     if its normal is within ``angle_rad`` of vertical."""
-    return level_within_kernel(tuple(map(float, plane)), float(angle_rad))
+    return level_within_kernel(floats(plane), float(angle_rad))
 
 
 @kernel
@@ -148,7 +148,7 @@ def lay_on_plane(plane, R_WF, p_WF):
     (the heading kept), its origin moved along world z onto the plane (x, y
     kept). A pose already flat on the plane is returned as it is. Raises
     ValueError for a sole whose x axis is the normal."""
-    return lay_on_plane_kernel(tuple(map(float, plane)), tuple(map(float, R_WF)), tuple(map(float, p_WF)))
+    return lay_on_plane_kernel(floats(plane), floats(R_WF), floats(p_WF))
 
 
 @kernel

@@ -19,9 +19,8 @@ Branches: knee ≥ 0 (knee forward); ankle roll and hip roll in [−π/2, π/2],
 which contain their joint ranges. Joint limits are not applied.
 
 One compiled kernel (:func:`_leg_angles`) solves every sample: of a batch
-(:func:`solve_leg_ik`, any leading batch shape), of one sample as plain
-floats (:func:`solve_leg_ik_scalar`), or of the 1 kHz compensator's compiled
-tick.
+(:func:`solve_leg_ik`, any leading batch shape, one sample included) or of
+the 1 kHz compensator's compiled tick.
 """
 
 from __future__ import annotations
@@ -34,7 +33,7 @@ import numpy as np
 from handwalk.model import spec
 from handwalk.util.jit import all_finite, c_array, kernel
 
-__all__ = ["LegIkSolution", "solve_leg_ik", "solve_leg_ik_scalar", "hip_centre"]
+__all__ = ["LegIkSolution", "solve_leg_ik", "hip_centre"]
 
 _THIGH = spec.THIGH
 _SHIN = spec.SHIN
@@ -155,28 +154,6 @@ def solve_leg_ik(side: str, R_TF: np.ndarray, p_TF: np.ndarray) -> LegIkSolution
     return LegIkSolution(q.reshape(batch + (6,)), reachable.reshape(batch))
 
 
-def solve_leg_ik_scalar(side: str, R_TF, p_TF) -> tuple[tuple[float, ...], bool] | None:
-    """:func:`solve_leg_ik` of one sample as plain floats.
-
-    R_TF: nine floats, the sole orientation in the torso frame T, row-major.
-    p_TF: three floats, the sole position in T (m).
-
-    Returns the six joint angles (rad, :data:`spec.LEG_JOINTS` order) and
-    whether the target is reachable (see :class:`LegIkSolution`), or None
-    for a target that is not finite, which must not be commanded.
-    """
-    R = np.array(R_TF, dtype=float)
-    p = np.array(p_TF, dtype=float)
-    if R.shape != (9,) or p.shape != (3,):
-        raise ValueError(f"expected nine rotation and three position entries, got {R.size} and {p.size}")
-    if not (np.isfinite(R).all() and np.isfinite(p).all()):
-        return None
-    q = np.empty(6)
-    cos_knee = _leg_angles(_side_sign(side) * spec.HIP_Y, R, p, q)
-    return tuple(q.tolist()), cos_knee <= 1.0
-
-
 def warm_up() -> None:
     """Compile (or load) this module's kernels."""
     solve_leg_ik("l", np.eye(3), [0.0, spec.HIP_Y, -0.6])
-    solve_leg_ik_scalar("l", np.eye(3).ravel().tolist(), [0.0, spec.HIP_Y, -0.6])

@@ -54,7 +54,7 @@ from handwalk.kinematics.arm_ik import (
     _parameter_vector,
     _recovery_params,
 )
-from handwalk.kinematics.chain import arm_chain
+from handwalk.kinematics.chain import AxisChain, arm_chain
 from handwalk.kinematics.ground import LEVEL_GROUND
 from handwalk.kinematics.rotations import is_rotation
 from handwalk.model import robot as robot_model
@@ -286,6 +286,7 @@ def tick_layout() -> TickLayout:
     from handwalk.kinematics.leg_ik import hip_centre
 
     models = [_arm_model(side) for side in SIDES]
+    arm_axis, arm_sign, arm_offsets, arm_tip = AxisChain.stacked([m.chain for m in models])
     return TickLayout(
         ref_index=np.array([REF.torso_p.start, REF.torso_yaw, REF.foot_p[0].start, REF.foot_yaw[0],
                             REF.foot_p[1].start, REF.foot_yaw[1], REF.zmp.start], dtype=np.int64),
@@ -293,10 +294,10 @@ def tick_layout() -> TickLayout:
         arm_cols=np.array([robot_model.ARM[side] for side in SIDES], dtype=np.int64),
         hand_slots=np.array([HAND_SLOT[side].start for side in SIDES], dtype=np.int64),
         hip_y=np.array([hip_centre(side)[1] for side in SIDES]),
-        arm_axis=np.stack([m.chain.axis for m in models]),
-        arm_sign=np.stack([m.chain.axis_sign for m in models]),
-        arm_offsets=np.stack([m.chain.offsets for m in models]),
-        arm_tip=np.stack([m.chain.p_tip for m in models]),
+        arm_axis=arm_axis,
+        arm_sign=arm_sign,
+        arm_offsets=arm_offsets,
+        arm_tip=arm_tip,
         arm_lower=np.stack([m.lower for m in models]),
         arm_upper=np.stack([m.upper for m in models]),
         arm_velocity=np.stack([m.velocity for m in models]),

@@ -26,7 +26,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
-from handwalk.kinematics.chain import leg_axis_chain
+from handwalk.kinematics.chain import AxisChain, leg_axis_chain
 from handwalk.kinematics.dead_reckoning import footprint_of_pose, level_sole_pose
 from handwalk.kinematics.dead_reckoning_tick import IMU_NOT_A_QUATERNION, EstimatorLayout, estimator_tick
 from handwalk.kinematics.ground import ground_plane_of_sole
@@ -195,13 +195,10 @@ class DeadReckoningEstimator(LeafSystem):
 
 def estimator_layout() -> EstimatorLayout:
     """The estimator tick's constant arrays (:class:`EstimatorLayout`)."""
-    chains = [leg_axis_chain(side) for side in CODE_SIDE]
+    axis, sign, offsets, tip = AxisChain.stacked([leg_axis_chain(side) for side in CODE_SIDE])
     return EstimatorLayout(
         leg_cols=np.array([robot_model.LEG[side] for side in CODE_SIDE], dtype=np.int64),
-        axis=np.stack([c.axis for c in chains]),
-        sign=np.stack([c.axis_sign for c in chains]),
-        offsets=np.stack([c.offsets for c in chains]),
-        tip=np.stack([c.p_tip for c in chains]),
+        axis=axis, sign=sign, offsets=offsets, tip=tip,
     )
 
 

@@ -100,6 +100,12 @@ def c_array(values, dtype=float) -> np.ndarray:
     return a if a.flags.writeable else a.copy()
 
 
+def floats(values) -> tuple[float, ...]:
+    """``values`` as a tuple of Python floats: the argument type of the
+    kernels on float tuples (quaternions, poses), compiled once for it."""
+    return tuple(map(float, values))
+
+
 def kernels_cached() -> bool:
     """Whether this install's kernels have all been compiled: a compile cut
     short leaves no mark, so the next one says it compiles."""
