@@ -11,7 +11,7 @@ from handwalk.kinematics.arm_ik import EmergencyMode
 from handwalk.kinematics.chain import arm_chain, leg_chain
 from handwalk.model import robot as robot_model
 from handwalk.scenarios.posture import initial_posture, standing_reference
-from handwalk.systems.compensator import BalanceCompensator, CompensatorSettings, REJECTED
+from handwalk.systems.compensator import ARM_SOLVES, BalanceCompensator, CompensatorSettings, REJECTED
 from handwalk.systems.hand_pose_vector import HAND_SLOT, pack_pose
 from handwalk.systems.tick_timer import TickHistogram
 from handwalk.walking.balance import BalanceGains, ComplianceGains
@@ -162,9 +162,10 @@ def test_torso_correction_saturates_at_its_bound():
 
 def test_the_arms_pseudo_inverse_lives_in_the_context():
     """Each arm's J# is discrete state, slot by slot: while the arms hold
-    still it is reused (the stored J# stays bit for bit), only the arm whose
-    hand moves forms a new one, each arm's is linearized near its own
-    command, and a cloned Context continues bit for bit like the original."""
+    still it is reused (no linear solve at all, and the stored J# stays bit
+    for bit), only the arm whose hand moves forms a new one, each arm's is
+    linearized near its own command, and a cloned Context continues bit for
+    bit like the original."""
     from handwalk.kinematics.arm_ik import LINEARIZATION_SIZE, ArmIkParams
 
     def stored(context):
@@ -175,7 +176,10 @@ def test_the_arms_pseudo_inverse_lives_in_the_context():
     rig.advance(0.02)
     left, right = stored(rig.context)
     assert left[-1] > 0.0 and right[-1] > 0.0  # formed, with w > 0
+    solves = rig.counters()[ARM_SOLVES]
+    assert solves > 0
     rig.advance(0.03)
+    assert rig.counters()[ARM_SOLVES] == solves
     np.testing.assert_array_equal(np.concatenate(stored(rig.context)), np.concatenate([left, right]))
 
     twin = rig.context.Clone()
@@ -190,6 +194,7 @@ def test_the_arms_pseudo_inverse_lives_in_the_context():
     new_left, new_right = stored(rig.context)
     np.testing.assert_array_equal(new_left, left)
     assert np.abs(new_right[:7] - right[:7]).max() > ArmIkParams().jacobian_reuse_rad
+    assert rig.counters()[ARM_SOLVES] > solves
     cmd = rig.command()
     for lin, own, other in ((new_left, "l", "r"), (new_right, "r", "l")):
         near = np.abs(lin[:7] - cmd[robot_model.ARM[own]]).max()

@@ -152,9 +152,16 @@ def attitude_gain(gyro_std: float, orientation_std: float, dt: float) -> float:
 
 
 def attitude_gain_at(tick: int, gain: float) -> float:
-    """The gain of tick ``tick`` >= 1 from the start: max(1/tick, K)."""
+    """The gain of tick ``tick`` >= 1 from the start (:func:`gain_at_kernel`)."""
     if tick < 1:
         raise ValueError(f"ticks count from 1, got {tick!r}")
+    return gain_at_kernel(tick, float(gain))
+
+
+@kernel
+def gain_at_kernel(tick, gain):
+    """max(1/tick, K): the start-up gain 1/k averages the first readings,
+    then the steady-state K holds (tick >= 1)."""
     return max(1.0 / tick, gain)
 
 
@@ -211,3 +218,4 @@ def attitude_kernel(q_previous, w_previous, w, q_measured, gain, dt):
 def warm_up() -> None:
     """Compile (or load) this module's kernels."""
     attitude_step((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), 0.5, 0.001)
+    attitude_gain_at(1, 0.5)

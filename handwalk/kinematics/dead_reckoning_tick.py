@@ -22,7 +22,7 @@ import dataclasses
 import numpy as np
 
 from handwalk.constants import GRAVITY
-from handwalk.kinematics.attitude import attitude_kernel, quat_is_normalizable, quat_normalized
+from handwalk.kinematics.attitude import attitude_kernel, gain_at_kernel, quat_is_normalizable, quat_normalized
 from handwalk.kinematics.chain import axis_chain_frames
 from handwalk.kinematics.dead_reckoning import (
     footprint_kernel,
@@ -80,7 +80,7 @@ def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel,
     if tick > 1:
         att = attitude_kernel((attitude[0], attitude[1], attitude[2], attitude[3]),
                               (last_gyro[0], last_gyro[1], last_gyro[2]), (gyro[0], gyro[1], gyro[2]), q_measured,
-                              max(1.0 / tick, gain), dt)
+                              gain_at_kernel(tick, gain), dt)
     else:
         att = quat_normalized(q_measured)
     if tick <= start_ticks:

@@ -63,6 +63,8 @@ from handwalk.systems.gravity_feedforward import feedforward_gains
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT, POSE_SIZE
 from handwalk.walking.balance import BALANCE_STATE_SIZE, BalanceGains
 from handwalk.walking.compensator_tick import (
+    ARM_SOLVES,
+    COUNTERS_SIZE,
     EMERGENCIES_L,
     EMERGENCIES_R,
     FIRST_HANDS_INVALID,
@@ -104,7 +106,7 @@ class CompensatorSettings:
 
 
 __all__ = ["CompensatorSettings", "BalanceCompensator", "REJECTED", "EMERGENCIES_L", "EMERGENCIES_R",
-           "STATUS_L", "STATUS_R"]
+           "STATUS_L", "STATUS_R", "ARM_SOLVES"]
 
 
 class BalanceCompensator(LeafSystem):
@@ -134,8 +136,8 @@ class BalanceCompensator(LeafSystem):
         planned capture point (0 with the stabilizer off), for the step
         adjustment.
     counters: rejected hand commands, emergencies of the left and right arm,
-        and each arm's ArmStatus code (slots REJECTED, EMERGENCIES_L/R,
-        STATUS_L/R).
+        each arm's ArmStatus code and the arms' linear solves (slots
+        REJECTED, EMERGENCIES_L/R, STATUS_L/R, ARM_SOLVES).
 
     Wall-clock timing is not state: a runner that wants the tick durations
     attaches a :class:`handwalk.systems.tick_timer.TickHistogram`
@@ -185,7 +187,7 @@ class BalanceCompensator(LeafSystem):
         self._hand_target = self.DeclareDiscreteState(HAND_COMMAND_SIZE)
         self._offset = self.DeclareDiscreteState(2)
         self._balance = self.DeclareDiscreteState(BALANCE_STATE_SIZE)
-        self._counters = self.DeclareDiscreteState(5)
+        self._counters = self.DeclareDiscreteState(COUNTERS_SIZE)
         self._primed = self.DeclareDiscreteState(1)  # 0 until the first tick
         # Each arm's last J# (arm_ik.LINEARIZATION_SIZE floats, left then
         # right), which the next tick's first IK step may reuse.

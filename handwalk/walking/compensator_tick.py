@@ -38,8 +38,11 @@ from handwalk.walking.balance import CAPTURE_ERROR, balance_kernel
 
 #: What :func:`compensator_tick` did with the hand command (its first result).
 HANDS_HELD, HANDS_TAKEN, HANDS_REJECTED, FIRST_HANDS_INVALID = range(4)
-#: Slots of the compensator's counters state.
-REJECTED, EMERGENCIES_L, EMERGENCIES_R, STATUS_L, STATUS_R = range(5)
+#: Slots of the compensator's counters state: rejected hand commands, each
+#: arm's emergencies and ArmStatus code, and the arms' linear solves (a
+#: solve forms a new J#; a held one is reused).
+REJECTED, EMERGENCIES_L, EMERGENCIES_R, STATUS_L, STATUS_R, ARM_SOLVES = range(6)
+COUNTERS_SIZE = 6
 #: ArmStatus codes (handwalk.kinematics.arm_ik.ArmStatus).
 _OK, _LIMP = 0, 2
 #: Where the balance state holds the capture-point error.
@@ -198,12 +201,13 @@ def compensator_tick(ref, hands_in, torso, zmp, ground, q_meas, v_meas,
         for j in range(7):
             c = arm_cols[k, j]
             q_prev_arm[j], q_meas_arm[j], v_meas_arm[j] = q_prev[c], q_meas[c], v_meas[c]
-        code, began, _, _, _ = _arm_tick(
+        code, began, _, _, solves = _arm_tick(
             arm_axis[k], arm_sign[k], arm_offsets[k], arm_tip[k], arm_lower[k], arm_upper[k], arm_velocity[k],
             limp[k], R_TH, p_TH, q_prev_arm, q_meas_arm, v_meas_arm, previous[k],
             arm_lin[k * lin_size:(k + 1) * lin_size], True, prm, prm_recovery, dt, q_arm, v_arm,
         )
         status[k] = code
+        counters[ARM_SOLVES] += solves
         if began:
             counters[EMERGENCIES_L + k] += 1.0
             engaged[k] = True
