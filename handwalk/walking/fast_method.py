@@ -269,25 +269,10 @@ def solve_whole_body(
     second value holding the arm IK status (``arm_ok (2, N)``,
     ``hand_error (2, N)`` m).
     """
-    R_WT = rot_z(targets.yaw_T)
     q = np.array(q_start, dtype=float, copy=True)
-    for k, s in enumerate(SIDES):
-        dp = targets.p_WF[k] - p_WT
-        p_TF = np.einsum("nji,nj->ni", R_WT, dp)
-        R_TF = rot_z(targets.yaw_F[k] - targets.yaw_T)
-        leg = solve_leg_ik(s, R_TF, p_TF)
-        if not leg.reachable.all():
-            bad = int(np.flatnonzero(~leg.reachable)[0])
-            raise GenerationError(f"{s} foot out of reach at sample {bad} (p_TF = {np.round(p_TF[bad], 3)})")
-        q[:, robot.LEG[s]] = leg.q
-    info = {"arm_ok": np.empty((2, q.shape[0]), dtype=bool), "hand_error": np.empty((2, q.shape[0]))}
-    for k, s in enumerate(SIDES):
-        p_TH = np.einsum("nji,nj->ni", R_WT, targets.p_WH[k] - p_WT)
-        R_TH = np.einsum("nji,njk->nik", R_WT, targets.R_WH[k])
-        arm = solve_arm_ik_batch(s, R_TH, p_TH, q[:, robot.ARM[s]], arm_params)
-        q[:, robot.ARM[s]] = arm.q
-        info["arm_ok"][k] = arm.ok
-        info["hand_error"][k] = arm.position_error
+    _solve_legs(p_WT, targets, q)
+    arms = _solve_arms(p_WT, targets, q, arm_params)
+    info = {"arm_ok": np.array([a.ok for a in arms]), "hand_error": np.array([a.position_error for a in arms])}
     return q, info
 
 
@@ -554,15 +539,25 @@ def _correction_step(arm_params: ArmIkParams) -> ArmIkParams:
     return dataclasses.replace(arm_params, max_iterations=1, null_space_gain=0.0, max_damping=0.0, clamp_to_limits=False)
 
 
-def _arms_step(p_WT: np.ndarray, targets: Targets, q: np.ndarray, arm_params: ArmIkParams) -> None:
-    """One Eq. 7 step of each arm (the arm IK kernel, :func:`_correction_step`)
-    into ``q`` (in place), towards its hand target from the torso at ``p_WT``."""
-    one_step = _correction_step(arm_params)
+def _solve_arms(p_WT: np.ndarray, targets: Targets, q: np.ndarray, arm_params: ArmIkParams) -> list:
+    """Eq. 7 for each arm into ``q`` (in place), towards its hand target
+    from the torso at ``p_WT`` (upright at yaw_T), from the arm angles in
+    ``q``; returns each arm's batch solution (left, right)."""
     R_WT = rot_z(targets.yaw_T)
+    arms = []
     for k, s in enumerate(SIDES):
         p_TH = np.einsum("nji,nj->ni", R_WT, targets.p_WH[k] - p_WT)
         R_TH = np.einsum("nji,njk->nik", R_WT, targets.R_WH[k])
-        q[:, robot.ARM[s]] = solve_arm_ik_batch(s, R_TH, p_TH, q[:, robot.ARM[s]], one_step).q
+        arm = solve_arm_ik_batch(s, R_TH, p_TH, q[:, robot.ARM[s]], arm_params)
+        q[:, robot.ARM[s]] = arm.q
+        arms.append(arm)
+    return arms
+
+
+def _arms_step(p_WT: np.ndarray, targets: Targets, q: np.ndarray, arm_params: ArmIkParams) -> None:
+    """One Eq. 7 step of each arm (the arm IK kernel, :func:`_correction_step`)
+    into ``q`` (in place), towards its hand target from the torso at ``p_WT``."""
+    _solve_arms(p_WT, targets, q, _correction_step(arm_params))
 
 
 def _solve_legs(p_WT: np.ndarray, targets: Targets, q: np.ndarray) -> None:
