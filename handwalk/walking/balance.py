@@ -50,6 +50,7 @@ import numpy as np
 
 from handwalk.constants import GRAVITY
 from handwalk.util.jit import kernel
+from handwalk.walking.filters import low_pass_gain_kernel, low_pass_kernel
 
 
 @dataclasses.dataclass(frozen=True)
@@ -193,9 +194,9 @@ def dcm_filter_step(
 @kernel
 def _dcm_filter_axis(x, v, measured, dt, time_constant):
     """:func:`dcm_filter_step` on one axis: the new (position, velocity)."""
-    a = dt / (time_constant + dt)
-    x_new = x + a * (measured - x)
-    return x_new, v + a * ((x_new - x) / dt - v)
+    a = low_pass_gain_kernel(time_constant, dt)
+    x_new = low_pass_kernel(x, measured, a)
+    return x_new, low_pass_kernel(v, (x_new - x) / dt, a)
 
 
 def stabilizer_correction(
@@ -378,9 +379,9 @@ def balance_kernel(state, tex, tey, ezx, ezy, lean_x, lean_y, h, dt, g, first):
             state[10], state[11] = ezx, ezy  # ZMP_MEAN
         px, vx = _dcm_filter_axis(state[6], state[8], cx, dt, g[_FILTER_S])
         py, vy = _dcm_filter_axis(state[7], state[9], cy, dt, g[_FILTER_S])
-        a = dt / (g[_ZMP_SPLIT_S] + dt)
-        mean_x = state[10] + a * (ezx - state[10])
-        mean_y = state[11] + a * (ezy - state[11])
+        a = low_pass_gain_kernel(g[_ZMP_SPLIT_S], dt)
+        mean_x = low_pass_kernel(state[10], ezx, a)
+        mean_y = low_pass_kernel(state[11], ezy, a)
         omega = math.sqrt(GRAVITY / h)
         fast_x, shift_x = _stabilizer_axis(state[4], px, vx, ezx - mean_x, omega, dt, g[_K_DCM], g[_K_ZMP],
                                            g[_LEAK], g[_STABILIZER_LIMIT])

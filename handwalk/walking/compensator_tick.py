@@ -35,6 +35,7 @@ from handwalk.kinematics.leg_ik import _leg_angles
 from handwalk.kinematics.rotations import is_rotation_rowmajor
 from handwalk.util.jit import all_finite, kernel
 from handwalk.walking.balance import CAPTURE_ERROR, balance_kernel
+from handwalk.walking.filters import low_pass_kernel
 
 #: What :func:`compensator_tick` did with the hand command (its first result).
 HANDS_HELD, HANDS_TAKEN, HANDS_REJECTED, FIRST_HANDS_INVALID = range(4)
@@ -217,8 +218,7 @@ def compensator_tick(ref, hands_in, torso, zmp, ground, q_meas, v_meas,
             c = arm_cols[k, j]
             q[c] = q_arm[j]
             if was_primed and code == _OK:
-                y = arm_v[7 * k + j]
-                arm_v[7 * k + j] = y + v_gain * (v_arm[j] - y)
+                arm_v[7 * k + j] = low_pass_kernel(arm_v[7 * k + j], v_arm[j], v_gain)
             else:
                 arm_v[7 * k + j] = 0.0
             v[c] = arm_v[7 * k + j]

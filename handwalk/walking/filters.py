@@ -3,10 +3,11 @@ low-pass (the measured ZMP, the arms' velocity feed-forward), the
 steady-state Kalman (alpha-beta) tracker of a position (the dead-reckoned
 torso) and the running-mean tare of a force sensor.
 
-The low-pass and the tare are plain functions on plain floats; the
-tracker's step is a compiled kernel on arrays (:func:`alpha_beta_kernel`)
-behind a float adapter. The systems that call them at 1 kHz keep their
-state in the Context.
+The low-pass's step and gain and the tracker's step are compiled kernels
+(:func:`low_pass_kernel`, :func:`low_pass_gain_kernel`,
+:func:`alpha_beta_kernel`), which the compiled 1 kHz ticks call, each behind
+a Python adapter on floats; the tare is a plain function on floats. The
+systems that call them at 1 kHz keep their state in the Context.
 
 First-order low-pass
 --------------------
@@ -67,12 +68,24 @@ def low_pass_gain(time_constant_s: float, dt: float) -> float:
         raise ValueError(f"dt must be > 0 s, got {dt!r}")
     if not (math.isfinite(time_constant_s) and time_constant_s >= 0.0):
         raise ValueError(f"the time constant must be >= 0 s, got {time_constant_s!r}")
-    return dt / (time_constant_s + dt)
+    return low_pass_gain_kernel(float(time_constant_s), float(dt))
+
+
+@kernel
+def low_pass_gain_kernel(time_constant, dt):
+    """a = h / (τ + h), for τ >= 0 and h > 0 (:func:`low_pass_gain` checks)."""
+    return dt / (time_constant + dt)
 
 
 def low_pass_step(previous, sample, gain: float) -> tuple[float, ...]:
     """One tick y_k = y_{k−1} + a (u_k − y_{k−1}) per channel (tuples of floats)."""
-    return tuple(y + gain * (u - y) for y, u in zip(previous, sample))
+    return tuple(low_pass_kernel(y, u, gain) for y, u in zip(previous, sample))
+
+
+@kernel
+def low_pass_kernel(previous, sample, gain):
+    """One tick of one channel: y_{k−1} + a (u_k − y_{k−1})."""
+    return previous + gain * (sample - previous)
 
 
 def low_pass_noise_ratio(gain: float) -> float:
@@ -132,6 +145,7 @@ def alpha_beta_kernel(x, v, measured, acceleration, dt, alpha, beta):
 def warm_up() -> None:
     """Compile (or load) this module's kernels."""
     alpha_beta_step((0.0,), (0.0,), (0.0,), 0.001, 0.5, 0.1)
+    low_pass_step((0.0,), (1.0,), low_pass_gain(0.004, 0.001))
 
 
 def tare_accumulate(total, count: float, residual) -> tuple[tuple[float, ...], float, tuple[float, ...]]:
