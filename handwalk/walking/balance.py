@@ -78,9 +78,8 @@ class ComplianceGains:
 
     def coefficients(self, torso_height: float) -> tuple[float, float, float]:
         """(M, D, K) per unit mass for a torso at ``torso_height`` (m)."""
-        M = self.mass_ratio * torso_height
-        effective_mass = M - torso_height
-        D = 2.0 * self.damping_ratio * math.sqrt((self.stiffness + GRAVITY) * effective_mass)
+        M, D = _compliance_coefficients(float(torso_height), float(self.mass_ratio), float(self.damping_ratio),
+                                        float(self.stiffness))
         return M, D, self.stiffness
 
 
@@ -117,10 +116,18 @@ def compliance_step(
 
 
 @kernel
+def _compliance_coefficients(h, mass_ratio, damping_ratio, stiffness):
+    """(M, D) per unit mass of the compliance law for a torso at height h
+    (m): M = ratio · h, D = 2 ζ √((K + g)(M − h)), the damping ratio ζ of
+    the effective mass M − h on the stiffness K + g."""
+    M = mass_ratio * h
+    return M, 2.0 * damping_ratio * math.sqrt((stiffness + GRAVITY) * (M - h))
+
+
+@kernel
 def _compliance_axis(d, r, e, lean, h, dt, mass_ratio, damping_ratio, stiffness, k_tilt, limit):
     """:func:`compliance_step` on one axis: the new (Δp, Δṗ)."""
-    M = mass_ratio * h
-    D = 2.0 * damping_ratio * math.sqrt((stiffness + GRAVITY) * (M - h))
+    M, D = _compliance_coefficients(h, mass_ratio, damping_ratio, stiffness)
     push = -GRAVITY * (e + k_tilt * h * lean)
     r = r + dt * ((push - D * r - stiffness * d) / M)
     d = d + dt * r
@@ -163,7 +170,13 @@ def lipm_omega(com_height: float) -> float:
     """ω = √(g / z_c) (1/s) of the linear inverted pendulum at ``com_height`` (m)."""
     if not (math.isfinite(com_height) and com_height > 0.0):
         raise ValueError(f"the pendulum height must be positive, got {com_height}")
-    return math.sqrt(GRAVITY / com_height)
+    return _omega(float(com_height))
+
+
+@kernel
+def _omega(h):
+    """√(g / h) (1/s), for h > 0 (:func:`lipm_omega` checks)."""
+    return math.sqrt(GRAVITY / h)
 
 
 def dcm_filter_step(
@@ -382,7 +395,7 @@ def balance_kernel(state, tex, tey, ezx, ezy, lean_x, lean_y, h, dt, g, first):
         a = low_pass_gain_kernel(g[_ZMP_SPLIT_S], dt)
         mean_x = low_pass_kernel(state[10], ezx, a)
         mean_y = low_pass_kernel(state[11], ezy, a)
-        omega = math.sqrt(GRAVITY / h)
+        omega = _omega(h)
         fast_x, shift_x = _stabilizer_axis(state[4], px, vx, ezx - mean_x, omega, dt, g[_K_DCM], g[_K_ZMP],
                                            g[_LEAK], g[_STABILIZER_LIMIT])
         fast_y, shift_y = _stabilizer_axis(state[5], py, vy, ezy - mean_y, omega, dt, g[_K_DCM], g[_K_ZMP],
@@ -401,3 +414,5 @@ def balance_kernel(state, tex, tey, ezx, ezy, lean_x, lean_y, h, dt, g, first):
 def warm_up() -> None:
     """Compile (or load) this module's kernels."""
     balance_step([0.0] * BALANCE_STATE_SIZE, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0.7, 0.001, BalanceGains(), True)
+    ComplianceGains().coefficients(0.7)
+    lipm_omega(0.7)
