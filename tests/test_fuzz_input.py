@@ -304,9 +304,13 @@ def test_a_fuzzed_hand_command_stream_never_reaches_the_plant_as_nan():
     counters = comp.GetOutputPort("counters").Eval(comp_ctx)
 
     def rejected(v):
-        from handwalk.systems.compensator import _rotations_valid
+        # The port's rule: finite, and each hand's R block a rotation.
+        from handwalk.kinematics.rotations import is_rotation
+        from handwalk.systems.hand_pose_vector import HAND_SLOT
+        from handwalk.walking.compensator_tick import ROTATION_TOLERANCE
 
-        return not (np.isfinite(v).all() and _rotations_valid(v.tolist(), comp._hand_slot))
+        rotations = [v[HAND_SLOT[s].start : HAND_SLOT[s].start + 9] for s in ("l", "r")]
+        return not (np.isfinite(v).all() and all(is_rotation(R, ROTATION_TOLERANCE) for R in rotations))
 
     expected = sum(rejected(v) for v in stream)
     assert expected > 60 and kinds.count("out_of_reach") > 5

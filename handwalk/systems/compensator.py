@@ -56,7 +56,6 @@ from handwalk.kinematics.arm_ik import (
 )
 from handwalk.kinematics.chain import AxisChain, arm_chain
 from handwalk.kinematics.ground import LEVEL_GROUND
-from handwalk.kinematics.rotations import is_rotation
 from handwalk.model import robot as robot_model
 from handwalk.model.spec import SIDES
 from handwalk.systems.gravity_feedforward import feedforward_gains
@@ -69,7 +68,6 @@ from handwalk.walking.compensator_tick import (
     EMERGENCIES_R,
     FIRST_HANDS_INVALID,
     REJECTED,
-    ROTATION_TOLERANCE,
     STATUS_L,
     STATUS_R,
     TickLayout,
@@ -150,7 +148,6 @@ class BalanceCompensator(LeafSystem):
         self._s = settings
         q0 = robot_model.nominal_joint_angles() if initial_joints is None else np.asarray(initial_joints)
         n = robot_model.NUM_JOINTS
-        self._hand_slot = [(HAND_SLOT[side].start, HAND_SLOT[side].start + 9) for side in SIDES]
         # RELEASE never reads the encoders: without a LIMP arm the tick skips
         # evaluating them and hands the solve zeros instead.
         self._reads_encoders = EmergencyMode.LIMP in settings.emergency
@@ -273,13 +270,6 @@ class BalanceCompensator(LeafSystem):
                 "t=%.3f s: %s hand target unreachable by the arm IK; emergency mode %s",
                 t_now, SIDES[k], self._s.emergency[k].value,
             )
-
-
-def _rotations_valid(hands, slots, tolerance: float = ROTATION_TOLERANCE) -> bool:
-    """Whether every hand's R block (row-major, at hands[r0:r0 + 9]) is a
-    rotation (:func:`handwalk.kinematics.rotations.is_rotation`), as the tick
-    checks a hand command."""
-    return all(is_rotation(hands[r0:r0 + 9], tolerance) for r0, _ in slots)
 
 
 def tick_layout() -> TickLayout:
