@@ -294,3 +294,26 @@ def test_a_low_far_fixed_hand_sinks_the_torso_until_the_wrist_is_within_reach():
         d = arm_reach.wrist_centre_T(np.asarray(R_TH), np.asarray(p_TH)) - arm_reach.shoulder_centre_T("r")
         assert np.linalg.norm(d, axis=1).max() <= arm_reach.WRIST_REACH_M + 5e-3
         assert report.zmp_error_max[report.best_iteration] < 2e-3
+
+
+def test_a_plan_that_starts_just_before_the_window_starts_it_a_sample_earlier(online):
+    """A re-adjusted step's plan is re-timed to the tick it is made in and
+    reaches the generator a control tick later; when that tick falls on a
+    sample, the plan starts between that sample and the one before. The
+    window then starts at the one before, continuous with the previous
+    reference there; a plan starting further back is still refused."""
+    import dataclasses
+
+    refs, _, _, hands = online
+    previous = refs[1]
+    step = previous.plan.steps[0]
+    k = previous.index_at(step.t_lift + 0.1)
+    t_sample = previous.t0 + k * previous.dt
+    plan = dataclasses.replace(previous.plan, t_start=t_sample - 0.001)  # in flight
+    ref, _ = fm.generate(plan, hands, previous, t_sample)
+    assert ref.t0 == pytest.approx(t_sample - previous.dt)
+    np.testing.assert_allclose(ref.p_WT[0], previous.p_WT[k - 1], atol=1e-12)
+    np.testing.assert_allclose(ref.q[0], previous.q[k - 1], atol=1e-9)
+    late = dataclasses.replace(previous.plan, t_start=t_sample - previous.dt - 0.001)
+    with pytest.raises(ValueError):
+        fm.generate(late, hands, previous, t_sample)

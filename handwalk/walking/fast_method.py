@@ -713,7 +713,8 @@ def generate(
     hands: desired hand trajectory (world) over the window.
     previous: the current reference (:func:`standing_reference` at start-up).
     t_now: when the plan arrived (s); the window starts at the last sample
-        of ``previous`` at or before it. Default: ``plan.t_start``.
+        of ``previous`` at or before it, or at the one before that if the
+        plan starts between the two. Default: ``plan.t_start``.
     params: method parameters; ``params.dt`` must equal ``previous.dt``.
 
     The new reference runs from the window start to ``plan.t_end`` and is
@@ -725,6 +726,12 @@ def generate(
     dt = params.dt
     t_now = plan.t_start if t_now is None else float(t_now)
     k0 = previous.index_at(t_now)
+    if k0 > 0 and previous.t0 + (k0 - 1) * dt - 1e-9 < plan.t_start < previous.t0 + k0 * dt - 1e-9:
+        # A plan made a tick before it arrives (by a system that updates
+        # its state in the tick the generator reads it) can start just
+        # before the sample at or before now: the window starts at the one
+        # before.
+        k0 -= 1
     t_s = previous.t0 + k0 * dt
     if plan.t_start < t_s - 1e-9:
         raise ValueError(f"the plan starts at {plan.t_start} s, before the window start {t_s} s")
