@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -172,3 +173,130 @@ def test_walk_targets_cover_forward_backward_and_turning_strides():
     assert stance[:, 0].min() > 2 * fy - 0.1 * abs(math.sin(turn))
     with pytest.raises(ValueError, match="lateral_step"):
         gait.walk_targets(2, 0.1, lateral_step=float("nan"))
+
+
+# ---------------------------------------------------------------------------
+# A step re-planned in flight
+# ---------------------------------------------------------------------------
+
+
+def _derivatives(p, t):
+    """Velocity and acceleration of samples ``p`` at times ``t`` by central
+    differences."""
+    v = np.gradient(p, t, axis=0)
+    return v, np.gradient(v, t, axis=0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_swing_shift_keeps_the_foot_path_smooth_and_lands_on_the_moved_footprint(seed):
+    """A landing moved in the air by (dx, dy) from t_from: the foot's path
+    is the unshifted one up to t_from, its position, velocity and
+    acceleration stay continuous there (the shift's smoothstep starts with
+    zero velocity, acceleration and jerk), it lands on the moved footprint
+    at rest, and the height profile is untouched. Seeded random shifts,
+    one or two per swing."""
+    rng = np.random.default_rng(seed)
+    walk = _walk()
+    f = walk.steps[0]
+    t = np.arange(f.t_lift - 0.05, f.t_touchdown + 0.05, 1e-4)
+    times = np.sort(rng.uniform(f.t_lift + 0.02, f.t_touchdown - 0.05, rng.integers(1, 3)))
+    moved = f
+    for t_from in times:
+        # Each shift against the path with the shifts before it.
+        before_shift = dataclasses.replace(walk, steps=(moved,) + walk.steps[1:])
+        moved = moved.shifted_in_swing(float(t_from), *rng.uniform(-0.1, 0.1, 2).tolist())
+        plan = dataclasses.replace(walk, steps=(moved,) + walk.steps[1:])
+        p0, _, _ = gait.foot_trajectory(before_shift, "r", t)
+        p, _, _ = gait.foot_trajectory(plan, "r", t)
+        until = t < t_from
+        np.testing.assert_allclose(p[until], p0[until], atol=1e-12)
+        np.testing.assert_array_equal(p[:, 2], p0[:, 2])
+        v, a = _derivatives(p, t)
+        v0, a0 = _derivatives(p0, t)
+        # At the shift's start the derivatives differ from the path without
+        # it only by what central differences make of the smoothstep's
+        # quartic start c (t − t_from)⁴, c = 35 |d| / T⁴, seen from the
+        # sample nearest t_from (within h/2): the velocity's stencil reaches
+        # 1.5 h past it, c (1.5 h)⁴ / 2h < 2.6 c h³; the acceleration's
+        # 2.5 h, c (2.5 h)⁴ / 4h² < 9.8 c h².
+        h, T, d = t[1] - t[0], moved.t_touchdown - t_from, np.abs(moved.swing_shifts[-1][1:]).max()
+        c = 35.0 * d / T**4
+        k = int(np.argmin(np.abs(t - t_from)))
+        # (plus rounding: 16 ε |p| / h for the velocity, / h² for the acceleration)
+        assert np.abs(v[k] - v0[k]).max() <= 2.6 * c * h**3 + 1e-10
+        assert np.abs(a[k] - a0[k]).max() <= 9.8 * c * h**2 + 1e-7
+    at = int(np.argmin(np.abs(t - moved.t_touchdown)))
+    np.testing.assert_allclose(p[at], moved.p_W, atol=1e-12)
+    assert np.abs(v[at]).max() < 1e-6  # lands at rest
+    after = t > moved.t_touchdown
+    np.testing.assert_allclose(p[after], np.broadcast_to(moved.p_W, p[after].shape), atol=1e-12)
+
+
+def test_a_plan_in_flight_keeps_the_support_phase_and_the_zmp_on_the_support_foot():
+    """A plan that starts inside its first step's swing: the support phase
+    is that swing's from its start, and the desired ZMP stays on the support
+    foot until the touchdown, then moves on as in the plan it re-plans."""
+    walk = _walk()
+    f = walk.steps[0]
+    t_now = 0.5 * (f.t_lift + f.t_touchdown)
+    moved = f.shifted_in_swing(t_now, 0.05, -0.02)
+    plan = dataclasses.replace(walk, t_start=t_now, steps=(moved,) + walk.steps[1:])
+    assert plan.in_flight and not walk.in_flight
+    phase, index = gait.support_phase(plan, [t_now, t_now + 0.01, f.t_touchdown - 0.01])
+    assert (phase == int(Phase.LEFT)).all() and (index == 0).all()
+    support = walk.left.zmp_point(walk.params)
+    p_zmp = gait.desired_zmp(plan, np.linspace(t_now, f.t_touchdown, 9), p_zmp_start=support)
+    np.testing.assert_allclose(p_zmp, np.broadcast_to(support, p_zmp.shape), atol=1e-12)
+    as_planned = dataclasses.replace(walk, steps=(dataclasses.replace(moved, swing_shifts=()),) + walk.steps[1:])
+    later = np.linspace(f.t_touchdown, walk.t_end, 50)
+    np.testing.assert_allclose(gait.desired_zmp(plan, later, support), gait.desired_zmp(as_planned, later),
+                               atol=1e-12)
+
+
+def test_continued_swing_follows_the_swing_under_way():
+    """continued_swing: the new plan's foot moves exactly as the current
+    plan's until the new plan starts, then into the new landing; the plan is
+    passed as it is when it is not in flight or re-plans another step."""
+    walk = _walk()
+    f = walk.steps[0]
+    t_a = f.t_lift + 0.1
+    current = dataclasses.replace(walk, t_start=t_a, steps=(f.shifted_in_swing(t_a, 0.04, 0.0),) + walk.steps[1:])
+    t_b = t_a + 0.15
+    landing = dataclasses.replace(f, x=f.x + 0.04 + 0.03, y=f.y - 0.02)  # a plain footprint, as a planner sends it
+    incoming = dataclasses.replace(walk, t_start=t_b, steps=(landing,) + walk.steps[1:])
+    plan = gait.continued_swing(incoming, current)
+    t = np.arange(f.t_lift, f.t_touchdown + 0.05, 1e-3)
+    p_new, _, _ = gait.foot_trajectory(plan, "r", t)
+    p_cur, _, _ = gait.foot_trajectory(current, "r", t)
+    until = t <= t_b
+    np.testing.assert_allclose(p_new[until], p_cur[until], atol=1e-12)
+    assert plan.steps[0].x == pytest.approx(landing.x) and plan.steps[0].y == pytest.approx(landing.y)
+    assert plan.steps[0].swing_shifts[-1][0] == t_b
+    assert gait.continued_swing(walk, current) is walk  # not in flight
+    other = dataclasses.replace(incoming, steps=(dataclasses.replace(landing, t_touchdown=f.t_touchdown + 0.1),)
+                                + walk.steps[1:])
+    assert gait.continued_swing(other, current) is other  # not the swing under way
+
+
+def test_on_stance_leaves_a_foot_in_flight_where_it_lifted_from():
+    walk = _walk()
+    f = walk.steps[0]
+    plan = dataclasses.replace(walk, t_start=f.t_lift + 0.1)
+    mid_air = (0.1, -0.09, 0.04, 0.05)  # where the reference's swing foot is
+    left = (walk.left.x, walk.left.y, walk.left.z, walk.left.yaw)
+    assert gait.on_stance(plan, left, mid_air) is plan
+
+
+def test_bad_swing_shifts_are_rejected():
+    f = _walk().steps[0]
+    with pytest.raises(ValueError):
+        f.shifted_in_swing(f.t_lift - 0.01, 0.01, 0.0)  # before the lift-off
+    with pytest.raises(ValueError):
+        f.shifted_in_swing(f.t_touchdown, 0.01, 0.0)  # at the touchdown
+    with pytest.raises(ValueError):
+        f.shifted_in_swing(f.t_lift + 0.1, float("nan"), 0.0)
+    later = f.shifted_in_swing(f.t_lift + 0.2, 0.01, 0.0)
+    with pytest.raises(ValueError):
+        later.shifted_in_swing(f.t_lift + 0.1, 0.01, 0.0)  # out of order
+    with pytest.raises(ValueError):
+        Footprint("r", 0.0, 0.0, 0.0, 1.0, 2.0, swing_shifts=((1.5, 0.1),))

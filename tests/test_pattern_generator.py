@@ -175,3 +175,51 @@ def test_a_plan_believing_a_foot_elsewhere_does_not_move_it(shift):
     np.testing.assert_allclose(feet[:, :2], np.broadcast_to([landed.x, landed.y], (len(stance), 2)), atol=1e-9)
     final = reference.balance_sample(second.steps[1].t_touchdown + 0.1)
     np.testing.assert_allclose(final[REF.foot_p[1]][:2], [0.3, -0.09], atol=1e-9)
+
+
+@pytest.mark.parametrize("move", [(0.06, 0.0), (-0.03, -0.04), (0.04, -0.02)])
+def test_a_landing_moved_in_the_air_continues_the_swing_under_way(move):
+    """A plan that moves the first step's landing while its foot is in the
+    air (a plain footprint, as the step adjustment sends it): the
+    generator's new reference swings that foot on from where the old one
+    had it, with the same velocity, and lands it on the moved footprint;
+    the stance foot stays where it stands."""
+    import dataclasses
+
+    from handwalk.walking.gait import GaitParams
+    from handwalk.walking.reference import REF
+
+    params = GaitParams()
+    left, right = standing_footprint("l", 0.0, 0.09, 0.0), standing_footprint("r", 0.0, -0.09, 0.0)
+    first = plan_steps(1.6, left, right, [("r", 0.1, -0.09, 0.0), ("l", 0.2, 0.09, 0.0)], params)
+    step = first.steps[0]
+    t_move = step.t_lift + 0.25
+    moved = dataclasses.replace(step, x=step.x + move[0], y=step.y + move[1])
+    second = dataclasses.replace(first, t_start=t_move, steps=(moved,) + first.steps[1:])
+    R_BH, p_BH = bench_hand_offsets()
+    hands = pack_hands(R_BH[0], p_BH[0] + [0.05, 0, 0], R_BH[1], p_BH[1] + [0.05, 0, 0])
+    gen = WalkingPatternGenerator(left, right, hands, params)
+    simulator = Simulator(gen)
+    context = simulator.get_mutable_context()
+    gen.desired_hand_poses_input().FixValue(context, hands)
+    gen.step_plan_input().FixValue(context, first)
+    simulator.AdvanceTo(t_move - 0.5e-3)
+    old = gen.reference(context)
+    gen.step_plan_input().FixValue(context, second)
+    simulator.AdvanceTo(t_move + 0.5e-3)
+    new = gen.reference(context)
+    assert new is not old and not gen.log(context).failures
+    # The 5 ms samples from the new window's start on, against the old
+    # reference, with a 1 ms difference for the velocity.
+    times = new.t0 + np.arange(3) * new.dt
+    for t in times:
+        np.testing.assert_allclose(new.balance_sample(t)[REF.foot_p[1]], old.balance_sample(t)[REF.foot_p[1]],
+                                   atol=1e-6)  # the shift's quartic start over ≤ 10 ms
+    def velocity(reference, t):
+        return (np.array(reference.balance_sample(t + 1e-3)[REF.foot_p[1]])
+                - np.array(reference.balance_sample(t)[REF.foot_p[1]])) / 1e-3
+    np.testing.assert_allclose(velocity(new, new.t0), velocity(old, new.t0), atol=1e-3)
+    landing = new.balance_sample(step.t_touchdown + 0.05)[REF.foot_p[1]]
+    np.testing.assert_allclose(landing[:2], [moved.x, moved.y], atol=1e-9)
+    stance = [new.balance_sample(t)[REF.foot_p[0]][:2] for t in np.arange(t_move, step.t_touchdown, 0.01)]
+    np.testing.assert_allclose(stance, np.broadcast_to([left.x, left.y], (len(stance), 2)), atol=1e-9)

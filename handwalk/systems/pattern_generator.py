@@ -4,9 +4,11 @@
 it regenerates the whole-body reference in the same tick that a new step
 plan arrives, and does nothing otherwise. A new plan starts from the feet
 where the current reference stands them (:func:`handwalk.walking.gait.on_stance`),
-so that no plan moves a foot that is on the ground. Its periodic unrestricted update
-runs at the control rate only to notice a new plan (a comparison of one
-object); the reference, the last plan seen and the generation log all live in
+so that no plan moves a foot that is on the ground, and a plan that moves a
+step in flight continues the swing under way
+(:func:`handwalk.walking.gait.continued_swing`). Its periodic unrestricted
+update runs at the control rate only to notice a new plan (a comparison of
+one object); the reference, the last plan seen and the generation log all live in
 abstract state.
 
 :class:`FootstepListSource` stands in for the torso transition planner: it
@@ -28,7 +30,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT, unpack_hand
 from handwalk.walking import fast_method as fm
-from handwalk.walking.gait import SIDES, StepPlan, on_stance
+from handwalk.walking.gait import SIDES, StepPlan, continued_swing, on_stance
 from handwalk.walking.reference import REF, WalkingReference
 from handwalk.util.immutable import CopiesAsItself
 
@@ -216,9 +218,12 @@ class WalkingPatternGenerator(LeafSystem):
         new_memory = state.get_mutable_abstract_state(self._memory_index)
         incoming = plan
         if memory.reference is not None:
-            # The feet stand where the current reference put them, whatever
-            # the plan's maker believes (walking.gait.on_stance): read just
-            # before the plan's first lift-off, when both feet stand.
+            # A step re-planned in flight continues the reference's swing
+            # (walking.gait.continued_swing). The feet stand where the
+            # current reference put them, whatever the plan's maker
+            # believes (walking.gait.on_stance): read just before the
+            # plan's first lift-off, when both feet stand.
+            plan = continued_swing(plan, memory.reference.plan)
             t_stand = plan.steps[0].t_lift - 1e-6 if plan.steps else plan.t_start
             feet = memory.reference.balance_sample(max(t_stand, plan.t_start))
             plan = on_stance(plan, *(

@@ -10,10 +10,13 @@ step k of a plan begins when the previous step touches down (``t_start`` for
 k = 0). It opens with a double-support phase, during which the desired ZMP
 moves from the old support foot to the new one, and continues with single
 support, during which the swing foot travels from its old footprint to the
-new one while the desired ZMP stays on the support foot. After the last step
-of a plan a final double support moves the ZMP to the middle of the two feet
-and the robot stands for ``final_stand`` seconds, so every plan ends at rest:
-if no new plan arrives, the robot simply stops.
+new one while the desired ZMP stays on the support foot. After the last
+step of a plan a final double support moves the ZMP to the middle of the two
+feet and the robot stands for ``final_stand`` seconds, so every plan ends at
+rest: if no new plan arrives, the robot simply stops. A plan may also start
+in the middle of its first step's swing, when that step's landing is moved
+while the foot is in the air (:attr:`Footprint.swing_shifts`,
+:func:`continued_swing`).
 """
 
 from __future__ import annotations
@@ -109,6 +112,12 @@ class Footprint:
     t_lift: when the foot leaves its previous footprint (s).
     t_touchdown: when it lands on this one (s). For a foot already standing,
         ``t_lift == t_touchdown`` (any time at or before the plan starts).
+    swing_shifts: the moves of this landing made while the foot was in the
+        air, in order, each ``(t_from, dx, dy)``: from ``t_from`` (s, inside
+        the swing) the landing is (dx, dy) (m, world) further than before.
+        ``x``, ``y`` are the final landing, all shifts included. The swing
+        (:func:`foot_trajectory`) blends each shift in from its own time to
+        the touchdown, so that the foot's path stays smooth through it.
     """
 
     side: str
@@ -118,6 +127,7 @@ class Footprint:
     t_lift: float
     t_touchdown: float
     z: float = 0.0
+    swing_shifts: tuple[tuple[float, float, float], ...] = ()
 
     def __post_init__(self):
         _check_side(self.side)
@@ -127,6 +137,23 @@ class Footprint:
                 raise ValueError(f"footprint {name} must be finite, got {getattr(self, name)}")
         if self.t_touchdown < self.t_lift:
             raise ValueError(f"footprint touches down at {self.t_touchdown} before it lifts at {self.t_lift}")
+        shifts = tuple(tuple(float(v) for v in shift) for shift in self.swing_shifts)
+        object.__setattr__(self, "swing_shifts", shifts)
+        last = self.t_lift
+        for shift in shifts:
+            if len(shift) != 3 or not all(map(math.isfinite, shift)):
+                raise ValueError(f"a swing shift must be three finite numbers (t_from, dx, dy), got {shift}")
+            t_from = shift[0]
+            if not last <= t_from < self.t_touchdown:
+                raise ValueError(f"a swing shift from {t_from} s must come after {last} s and before the "
+                                 f"touchdown at {self.t_touchdown} s")
+            last = t_from
+
+    def shifted_in_swing(self, t_from: float, dx: float, dy: float) -> "Footprint":
+        """This footprint with its landing moved by (dx, dy) (m, world) from
+        ``t_from`` (s) on, while the foot is in the air."""
+        return dataclasses.replace(self, x=self.x + dx, y=self.y + dy,
+                                   swing_shifts=self.swing_shifts + ((t_from, dx, dy),))
 
     @property
     def p_W(self) -> np.ndarray:
@@ -150,7 +177,10 @@ class StepPlan(CopiesAsItself):
     """The upcoming steps, as the walking pattern generator receives them.
 
     t_start: when steps[0]'s double support begins (s); the feet stand at
-        ``left`` and ``right`` from then until their first lift-off.
+        ``left`` and ``right`` from then until their first lift-off. Or a
+        time inside steps[0]'s swing (:attr:`in_flight`): the plan then
+        re-plans a step under way, whose foot lifted from its footprint in
+        ``left``/``right`` at ``steps[0].t_lift``.
     left, right: the current footprints of the two feet.
     steps: upcoming footprints in the order they are stepped, each with its
         timing (see :func:`plan_steps`). Empty for standing still.
@@ -178,7 +208,9 @@ class StepPlan(CopiesAsItself):
         for k, f in enumerate(self.steps):
             if not isinstance(f, Footprint):
                 raise ValueError(f"steps[{k}] is not a Footprint")
-            if f.t_lift < last - 1e-9:
+            if k == 0 and f.t_lift < last <= f.t_touchdown - 1e-9:
+                pass  # in flight at t_start
+            elif f.t_lift < last - 1e-9:
                 raise ValueError(f"steps[{k}] lifts at {f.t_lift} before the previous touchdown at {last}")
             if f.t_touchdown <= f.t_lift:
                 raise ValueError(f"steps[{k}] has no swing time ({f.t_lift} to {f.t_touchdown})")
@@ -187,6 +219,11 @@ class StepPlan(CopiesAsItself):
     def foot(self, side: str) -> Footprint:
         _check_side(side)
         return self.left if side == "l" else self.right
+
+    @property
+    def in_flight(self) -> bool:
+        """Whether the plan starts inside its first step's swing."""
+        return bool(self.steps) and self.steps[0].t_lift < self.t_start
 
     @property
     def t_last_touchdown(self) -> float:
@@ -216,14 +253,43 @@ def on_stance(plan: StepPlan, left: tuple[float, float, float, float], right: tu
     failed, a step moved after it was planned), a foot that stands or is
     landing would otherwise jump to the believed footprint in one tick. A
     foot within ``tolerance_m`` (and ``tolerance_m`` rad) of its footprint
-    keeps the plan's own."""
+    keeps the plan's own, and so does a foot in flight at the plan's start
+    (:attr:`StepPlan.in_flight`): its footprint is where it lifted from."""
     feet = {}
+    flying = plan.steps[0].side if plan.in_flight else None
     for side, f, (x, y, z, yaw) in (("l", plan.left, left), ("r", plan.right, right)):
+        if side == flying:
+            feet[side] = f
+            continue
         moved = max(abs(f.x - x), abs(f.y - y), abs(f.z - z), abs(math.remainder(f.yaw - yaw, math.tau)))
         feet[side] = f if moved <= tolerance_m else standing_footprint(side, x, y, yaw, f.t_touchdown, z)
     if feet["l"] is plan.left and feet["r"] is plan.right:
         return plan
     return dataclasses.replace(plan, left=feet["l"], right=feet["r"])
+
+
+def continued_swing(plan: StepPlan, current: StepPlan | None) -> StepPlan:
+    """``plan``, which starts in flight (:attr:`StepPlan.in_flight`), made to
+    continue the swing that ``current`` (the plan being carried out) is
+    making: the foot lifted from ``current``'s footprint, and the landing
+    moves from ``current``'s to ``plan``'s by a swing shift from
+    ``plan.t_start`` (:meth:`Footprint.shifted_in_swing`), so that the swing
+    foot's path stays smooth where the plans meet. ``plan`` as it is when it
+    is not in flight, or when ``current`` is not swinging the same step
+    (side, lift-off and touchdown times, heading) as its first."""
+    if not plan.in_flight or not isinstance(current, StepPlan) or not current.steps:
+        return plan
+    step, swinging = plan.steps[0], current.steps[0]
+    same = (step.side == swinging.side and abs(step.t_lift - swinging.t_lift) <= 1e-9
+            and abs(step.t_touchdown - swinging.t_touchdown) <= 1e-9
+            and abs(math.remainder(step.yaw - swinging.yaw, math.tau)) <= 1e-9 and step.z == swinging.z)
+    if not same or current.t_start > plan.t_start:
+        return plan
+    dx, dy = step.x - swinging.x, step.y - swinging.y
+    landing = swinging if dx == 0.0 and dy == 0.0 else swinging.shifted_in_swing(plan.t_start, dx, dy)
+    lifted = {"l": plan.left, "r": plan.right}
+    lifted[step.side] = current.foot(step.side)
+    return dataclasses.replace(plan, left=lifted["l"], right=lifted["r"], steps=(landing,) + plan.steps[1:])
 
 
 def plan_steps(
@@ -323,8 +389,9 @@ def zmp_knots(plan: StepPlan, p_zmp_start=None) -> tuple[np.ndarray, np.ndarray]
     for f in plan.steps:
         support = feet["r" if f.side == "l" else "l"]
         q = support.zmp_point(params)
-        # Double support: move onto the support foot by lift-off.
-        times += [f.t_lift, f.t_touchdown]
+        # Double support: move onto the support foot by lift-off (at once
+        # for a step in flight, whose ZMP is already there).
+        times += [max(f.t_lift, plan.t_start), f.t_touchdown]
         points += [q, q]
         feet[f.side] = f
     # Final double support to the middle of the feet, then stand.
@@ -360,7 +427,7 @@ def phase_schedule(plan: StepPlan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for k, f in enumerate(plan.steps):
         i = plan.step_index + k
         start = plan.t_start if k == 0 else plan.steps[k - 1].t_touchdown
-        times += [start, f.t_lift]
+        times += [start, max(f.t_lift, start)]
         phases += [int(Phase.DOUBLE), int(Phase.RIGHT if f.side == "l" else Phase.LEFT)]
         index += [i, i]
     times.append(plan.t_last_touchdown)
@@ -409,7 +476,9 @@ def foot_trajectory(plan: StepPlan, side: str, t) -> tuple[np.ndarray, np.ndarra
     under it ``(N,)`` (m: the footprint heights blended without the clearance
     bump, which the torso height follows). The foot is flat at all times; it
     moves from footprint to footprint with :func:`smoothstep` and rises by the
-    clearance along :func:`bump`.
+    clearance along :func:`bump`. Each of a landing's swing shifts adds its
+    own smoothstep, from its time to the touchdown: zero velocity,
+    acceleration and jerk where it starts, so the path stays smooth there.
     """
     _check_side(side)
     t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -428,8 +497,15 @@ def foot_trajectory(plan: StepPlan, side: str, t) -> tuple[np.ndarray, np.ndarra
             break
         tau = (t[after] - f.t_lift) / (f.t_touchdown - f.t_lift)
         s = smoothstep(tau)
-        x[after] = prev.x + (f.x - prev.x) * s
-        y[after] = prev.y + (f.y - prev.y) * s
+        x_aim, y_aim = f.x, f.y
+        for t_from, dx, dy in f.swing_shifts:
+            x_aim, y_aim = x_aim - dx, y_aim - dy
+        x[after] = prev.x + (x_aim - prev.x) * s
+        y[after] = prev.y + (y_aim - prev.y) * s
+        for t_from, dx, dy in f.swing_shifts:
+            s_shift = smoothstep((t[after] - t_from) / (f.t_touchdown - t_from))
+            x[after] += dx * s_shift
+            y[after] += dy * s_shift
         dz = f.z - prev.z
         ground[after] = prev.z + dz * s
         # Lift the apex above the higher of the two footprints.
