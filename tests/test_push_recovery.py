@@ -97,10 +97,59 @@ def test_a_push_in_the_double_support_moves_the_foot_about_to_swing(readjust, mo
     the first foot to move is step 3's, a step later, and the robot falls
     (by 1.6 s after the push)."""
     result = _pushed_in_double_support(readjust, monkeypatch)
-    adjustment = result.built.systems["step_adjustment"]
-    shift_x, _, count = adjustment.GetOutputPort("adjustment").Eval(adjustment.GetMyContextFromRoot(result.context))
     if readjust:
         assert not result.metrics["fell"]
-        assert count >= 1 and shift_x > 0.03
+        assert _true_step_x(result) > 0.03  # the deadband
+    else:
+        assert result.metrics["fell"]
+
+
+def _true_step_x(result) -> float:
+    """How far forward (m) the foot of the pushed step (bench_balance's
+    PUSHED_STEP) really landed from where it lifted: the ground truth's sole
+    origin just before the lift-off and just after the touchdown."""
+    from handwalk.bench_balance import PUSHED_STEP
+
+    step = result.built.systems["footsteps"].plans[PUSHED_STEP].steps[0]
+    s, k = result.series, 0 if step.side == "l" else 1
+    lifted = s["p_WS"][np.searchsorted(s["t_contact"], step.t_lift - 0.02), k]
+    landed = s["p_WS"][np.searchsorted(s["t_contact"], step.t_touchdown + 0.05), k]
+    return float(landed[0] - lifted[0])
+
+
+def _pushed_in_the_swing(in_the_air: bool, monkeypatch):
+    """30 N·s forward (0.1 s) in the middle of step 2's cycle, its foot in
+    the air; ``in_the_air`` False turns the landing's moves in the air off
+    (``swing_gain`` 0), so that the first foot to move is the next one."""
+    import functools
+
+    import handwalk.scenarios.build as build
+    from handwalk.bench_balance import push_time
+    from handwalk.systems.step_adjustment import StepAdjustment
+    from handwalk.walking.step_adjustment import StepAdjustmentLimits
+
+    if not in_the_air:
+        monkeypatch.setattr(build, "StepAdjustment",
+                            functools.partial(StepAdjustment, limits=StepAdjustmentLimits(swing_gain=0.0)))
+    base = load_scenario(diagrams_dir() / "fixed_hand.yaml")
+    t_push = push_time(0.5, base)
+    scenario = dataclasses.replace(
+        base, duration_s=t_push + 2.0,
+        push=PushConfig(time_s=t_push, duration_s=0.1, force_n=[30.0 / 0.1, 0.0, 0.0]),
+    )
+    validate(scenario)
+    return run_scenario(scenario, out_dir=None, record=False)
+
+
+@pytest.mark.parametrize("in_the_air", [True, False], ids=["moved_in_the_air", "next_step_only"])
+def test_a_push_in_the_swing_moves_the_landing_while_the_foot_is_in_the_air(in_the_air, monkeypatch):
+    """The forward target push (30 N·s) at mid-swing: with the landing
+    moved in the air the robot keeps stepping, and the true swing sole
+    lands ahead of where it lifted from by more than the deadband; with the
+    first move a step later the robot falls."""
+    result = _pushed_in_the_swing(in_the_air, monkeypatch)
+    if in_the_air:
+        assert not result.metrics["fell"]
+        assert _true_step_x(result) > 0.03  # the deadband
     else:
         assert result.metrics["fell"]

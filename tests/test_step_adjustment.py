@@ -5,14 +5,18 @@ import math
 import numpy as np
 import pytest
 
-from handwalk.walking.gait import GaitParams, plan_steps, standing_footprint
+from handwalk.walking.gait import GaitParams, plan_steps, smoothstep, standing_footprint
 from handwalk.walking.step_adjustment import (
+    SMOOTHSTEP_PEAK_RATE,
     StepAdjustmentLimits,
     adjust_plan,
     adjusted_plan,
     bounded_shift,
+    held_error,
+    not_inward,
     readjusted_plan,
     step_shift,
+    swing_bounded,
 )
 
 L = StepAdjustmentLimits()
@@ -137,3 +141,96 @@ def test_a_push_in_the_double_support_moves_the_foot_about_to_swing():
     assert readjusted_plan(source, source.t_start - 0.01, zero, (0.0, 0.0), walk, big, L, 0.02) is None
     shifted = adjust_plan(source, zero, (0.0, 0.0), big, L)[2]
     assert readjusted_plan(source, source.t_start + 0.05, zero, (0.0, 0.0), shifted, big, L, 0.02) is None
+
+
+def test_a_push_in_the_swing_moves_the_landing_in_the_air():
+    """Step 2's plan started with no error; once its foot is in the air a
+    capture-point error appears. readjusted_plan re-plans the step from now
+    in flight: the landing and the later steps move by swing_gain × error
+    (bounded by the gait limits and by the speed a move in the time left may
+    add, never toward the stance foot), the standing feet and every step's timing stay, and the next plan
+    stands the landed foot where it landed. Nothing within the margin of the
+    touchdown, and nothing with the moves in the air turned off."""
+    plans = _in_place()
+    zero = {"l": (0.0, 0.0), "r": (0.0, 0.0)}
+    source = plans[2]
+    step = source.steps[0]
+    rng = np.random.default_rng(11)
+    for error in rng.uniform(-0.12, 0.12, (30, 2)):
+        error = tuple(error.tolist())
+        t_now = float(rng.uniform(step.t_lift + 0.001, step.t_touchdown - 0.02))
+        again = readjusted_plan(source, t_now, zero, (0.0, 0.0), (0.0, 0.0), error, L, 0.02)
+        _, _, unbounded = adjust_plan(source, zero, (0.0, 0.0), error, L, gain=L.swing_gain)
+        move = swing_bounded(not_inward(unbounded, step), step.t_touchdown - t_now, L)
+        if max(abs(m) for m in move) <= L.deadband_m:
+            assert again is None
+            continue
+        plan, shifts, walk = again
+        assert walk == pytest.approx(move, abs=1e-15)
+        assert plan.in_flight and plan.t_start == t_now
+        assert (plan.left, plan.right) == (source.left, source.right)
+        assert [(f.t_lift, f.t_touchdown) for f in plan.steps] == [(f.t_lift, f.t_touchdown) for f in source.steps]
+        for f, g in zip(plan.steps, source.steps):
+            assert (f.x - g.x, f.y - g.y) == pytest.approx(walk, abs=1e-15)
+        outward = 1.0 if step.side == "l" else -1.0
+        assert outward * walk[1] >= 0.0  # the steps are along x: lateral is y
+        # The smoothstep's peak speed is 35/16 of its mean over the time left.
+        peak = math.hypot(*walk) * SMOOTHSTEP_PEAK_RATE / (step.t_touchdown - t_now)
+        assert peak <= L.swing_speed_mps + 1e-9
+        nxt, _, _ = adjust_plan(plans[3], shifts, walk, (0.0, 0.0), L)
+        standing = nxt.foot(step.side)
+        assert (standing.x, standing.y) == pytest.approx((plan.steps[0].x, plan.steps[0].y))
+    big = (0.1, -0.08)
+    assert readjusted_plan(source, step.t_touchdown - 0.01, zero, (0.0, 0.0), (0.0, 0.0), big, L, 0.02) is None
+    assert readjusted_plan(source, step.t_touchdown + 0.01, zero, (0.0, 0.0), (0.0, 0.0), big, L, 0.02) is None
+    off = StepAdjustmentLimits(swing_gain=0.0)
+    t_mid = 0.5 * (step.t_lift + step.t_touchdown)
+    assert readjusted_plan(source, t_mid, zero, (0.0, 0.0), (0.0, 0.0), big, off, 0.02) is None
+
+
+def test_swing_bounded_scales_a_move_to_the_speed_it_may_add():
+    rng = np.random.default_rng(3)
+    for move, left in zip(rng.uniform(-0.2, 0.2, (50, 2)), rng.uniform(0.0, 0.6, 50)):
+        out = swing_bounded(tuple(move.tolist()), float(left), L)
+        largest = L.swing_speed_mps * left / SMOOTHSTEP_PEAK_RATE
+        assert math.hypot(*out) <= largest + 1e-15 or out == tuple(move.tolist())
+        assert math.hypot(*out) == pytest.approx(min(math.hypot(*move), largest))
+        # Along the same direction.
+        assert out[0] * move[1] - out[1] * move[0] == pytest.approx(0.0, abs=1e-15)
+    # The peak of smoothstep's rate, at τ = ½, is the constant.
+    tau = np.linspace(0.0, 1.0, 100001)
+    rate = np.gradient(np.asarray(smoothstep(tau)), tau)
+    assert rate.max() == pytest.approx(SMOOTHSTEP_PEAK_RATE, rel=1e-6)
+
+
+def test_the_held_error_is_the_peak_of_the_step_either_way():
+    """held_error keeps, per axis, the larger in size of the two, with its
+    sign: a shrinking error keeps the peak, a larger one of either sign
+    replaces it."""
+    assert held_error((0.05, -0.04), (0.03, -0.01)) == (0.05, -0.04)
+    assert held_error((0.05, -0.04), (0.06, 0.05)) == (0.06, 0.05)
+    assert held_error((0.05, 0.0), (-0.07, 0.0)) == (-0.07, 0.0)
+    rng = np.random.default_rng(2)
+    held = (0.0, 0.0)
+    errors = rng.normal(0.0, 0.05, (200, 2))
+    for e in errors:
+        held = held_error(held, tuple(e.tolist()))
+    for axis in range(2):
+        k = int(np.argmax(np.abs(errors[:, axis])))
+        assert held[axis] == errors[k, axis]
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.0])
+def test_not_inward_drops_only_the_part_toward_the_stance_foot(yaw):
+    rng = np.random.default_rng(7)
+    for side in ("l", "r"):
+        landing = standing_footprint(side, 0.3, -0.2, yaw)
+        outward = 1.0 if side == "l" else -1.0
+        c, s = math.cos(yaw), math.sin(yaw)
+        for move in rng.uniform(-0.1, 0.1, (40, 2)):
+            out = not_inward(tuple(move.tolist()), landing)
+            fwd = lambda m: c * m[0] + s * m[1]
+            lat = lambda m: -s * m[0] + c * m[1]
+            assert fwd(out) == pytest.approx(fwd(move), abs=1e-15)
+            expected = lat(move) if outward * lat(move) >= 0.0 else 0.0
+            assert lat(out) == pytest.approx(expected, abs=1e-15)

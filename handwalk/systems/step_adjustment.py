@@ -4,10 +4,11 @@ Each time the footstep source starts a new plan (at the start of a step),
 the plan is passed on with its next footprint moved by the capture-point
 error of that moment, within the gait limits, and the steps after it
 shifted with it (:mod:`handwalk.walking.step_adjustment`). Until the
-swing foot lifts, a capture-point error that asks for a different shift
-(a push in the double support) passes on the step's plan adjusted again,
-re-timed to start then. The pattern generator regenerates on the adjusted
-plan as on any new plan.
+swing foot lands, a capture-point error that asks for a different shift (a
+push during the step) passes on the step's plan adjusted again, re-timed to
+start then: before the lift-off it moves the foot about to swing, in the
+air it moves the swinging foot's landing. The pattern generator regenerates
+on the adjusted plan as on any new plan.
 """
 
 from __future__ import annotations
@@ -20,26 +21,30 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.util.immutable import CopiesAsItself
 from handwalk.walking.gait import StepPlan
-from handwalk.walking.step_adjustment import StepAdjustmentLimits, adjust_plan, readjustable, readjusted_plan
+from handwalk.walking.step_adjustment import (
+    StepAdjustmentLimits, adjust_plan, held_error, readjustable, readjusted_plan)
 
-#: The latest a step's plan is adjusted again before its swing foot lifts
-#: (s): four of the pattern generator's 5 ms samples.
+#: The latest a step's plan is adjusted again before its swing foot lifts,
+#: and before it lands (s): four of the pattern generator's 5 ms samples.
 READJUST_MARGIN_S = 0.02
 
 
 @dataclasses.dataclass(frozen=True)
 class AdjustmentMemory(CopiesAsItself):
     """The abstract state: the source plan last seen, the plan passed on,
-    each foot's shift from the list (m, world), and the feet's and the
-    walk's shifts as they were when the source plan arrived (what a
-    re-adjustment starts from). The walk's shift and the number of plans
-    that moved a foot are the discrete state behind ``adjustment``."""
+    each foot's shift from the list (m, world), the feet's and the walk's
+    shifts as they were when the source plan arrived (what a re-adjustment
+    starts from), and the capture-point error the step is placed for (m,
+    world: the step's peak, :func:`held_error`). The walk's shift and the
+    number of plans that moved a foot are the discrete state behind
+    ``adjustment``."""
 
     source: StepPlan
     plan: StepPlan
     foot_shift: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
     start_foot_shift: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
     start_walk_shift: tuple[float, float] = (0.0, 0.0)
+    held_error: tuple[float, float] = (0.0, 0.0)
 
 
 class StepAdjustment(LeafSystem):
@@ -80,20 +85,23 @@ class StepAdjustment(LeafSystem):
         x, y, count = context.get_discrete_state(self._adjustment).get_value().tolist()
         walk_shift, adjustments = (x, y), int(count)
         if source is memory.source or source == memory.source:
-            # Outside the step's double support, every tick returns here,
-            # before reading the compensator.
+            # Outside the step (at its lift-off and landing), every tick
+            # returns here, before reading the compensator.
             if not readjustable(source, context.get_time(), READJUST_MARGIN_S):
                 return EventStatus.DidNothing()
-            error = tuple(self._error.Eval(context).tolist())
+            held = held_error(memory.held_error, tuple(self._error.Eval(context).tolist()))
+            if held == memory.held_error:
+                return EventStatus.DidNothing()  # no new peak: the step is placed for it already
             start = {"l": memory.start_foot_shift[0], "r": memory.start_foot_shift[1]}
             again = readjusted_plan(source, context.get_time(), start, memory.start_walk_shift,
-                                    walk_shift, error, self._limits, READJUST_MARGIN_S)
-            if again is not None:
-                plan, shifts, walk = again
-                self._remember(state, dataclasses.replace(memory, plan=plan, foot_shift=(shifts["l"], shifts["r"])),
-                               walk, adjustments + 1)
+                                    walk_shift, held, self._limits, READJUST_MARGIN_S)
+            if again is None:
+                self._remember(state, dataclasses.replace(memory, held_error=held), walk_shift, adjustments)
                 return EventStatus.Succeeded()
-            return EventStatus.DidNothing()
+            plan, shifts, walk = again
+            self._remember(state, dataclasses.replace(memory, plan=plan, foot_shift=(shifts["l"], shifts["r"]),
+                                                      held_error=held), walk, adjustments + 1)
+            return EventStatus.Succeeded()
         if not isinstance(source, StepPlan):
             raise ValueError(f"step_plan must carry a StepPlan, got {type(source).__name__}")
         shifts = {"l": memory.foot_shift[0], "r": memory.foot_shift[1]}
@@ -101,7 +109,7 @@ class StepAdjustment(LeafSystem):
         plan, new_shifts, walk = adjust_plan(source, shifts, walk_shift, error, self._limits)
         moved = walk != walk_shift
         self._remember(state, AdjustmentMemory(source, plan, (new_shifts["l"], new_shifts["r"]),
-                                               memory.foot_shift, walk_shift),
+                                               memory.foot_shift, walk_shift, error),
                        walk, adjustments + int(moved))
         return EventStatus.Succeeded()
 

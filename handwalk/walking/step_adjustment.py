@@ -10,9 +10,18 @@ adjust the step location the same way). The shift is bounded by the gait
 limits and never lets the swing foot cross the stance foot.
 
 The shift is chosen when a step's plan starts, and chosen again while the
-step's double support lasts (:func:`readjusted_plan`): a push in the double
-support moves the foot that is about to swing, before it lifts, instead of
-the next one, a step later.
+step lasts (:func:`readjusted_plan`): a push in the double support moves the
+foot that is about to swing, before it lifts, and a push in the swing moves
+the swinging foot's landing while it is in the air (as the capture-point
+step adjustment of Englsberger et al. 2015 and Khadiv et al. 2016 re-plans
+the step under way), instead of the next foot, a step later. A move in the
+air must be made in the swing time that is left: it is bounded so that it
+adds at most ``swing_speed_mps`` to the foot's speed, and it never moves the
+landing toward the stance foot.
+
+Each re-choice places the step for the largest capture-point error of the
+step so far (:func:`held_error`): the error read after a move is smaller by
+what the regenerated reference already did for it.
 """
 
 from __future__ import annotations
@@ -39,6 +48,13 @@ class StepAdjustmentLimits:
         list, per axis (m).
     min_width_m: the least lateral distance between the two soles' centres
         in the walking frame (m): the feet never cross or overlap.
+    swing_speed_mps: the largest speed (m/s) that a move of the landing in
+        the air adds to the swing foot; the move is a smoothstep over the
+        swing time left, whose peak speed is 35/16 of its mean.
+    swing_gain: ``gain`` for an error read while the foot is in the air
+        (dimensionless): 1, since the landing is near, and the regenerated
+        reference's capture point moves with the landing at once. 0 turns
+        the moves in the air off.
     """
 
     deadband_m: float = 0.03
@@ -48,6 +64,8 @@ class StepAdjustmentLimits:
     lateral_m: float = 0.10
     total_m: float = 0.3
     min_width_m: float = 0.14
+    swing_speed_mps: float = 1.0
+    swing_gain: float = 1.0
 
     def __post_init__(self):
         values = dataclasses.astuple(self)
@@ -58,11 +76,13 @@ class StepAdjustmentLimits:
 def step_shift(
     capture_error: tuple[float, float],
     limits: StepAdjustmentLimits,
+    gain: float | None = None,
 ) -> tuple[float, float]:
     """The footprint shift (m, world x, y) for a capture-point error (m,
-    world x, y): each component times the gain, zero where it is within the
-    deadband."""
-    out = [limits.gain * e if abs(e) > limits.deadband_m else 0.0 for e in capture_error]
+    world x, y): each component times ``gain`` (``limits.gain`` if None),
+    zero where it is within the deadband."""
+    k = limits.gain if gain is None else gain
+    out = [k * e if abs(e) > limits.deadband_m else 0.0 for e in capture_error]
     return out[0], out[1]
 
 
@@ -130,6 +150,7 @@ def adjust_plan(
     walk_shift: tuple[float, float],
     capture_error: tuple[float, float],
     limits: StepAdjustmentLimits,
+    gain: float | None = None,
 ) -> tuple[StepPlan, dict[str, tuple[float, float]], tuple[float, float]]:
     """A new plan from the footstep list, adjusted for the capture-point
     error now.
@@ -142,6 +163,7 @@ def adjust_plan(
         capture_error: ξ_e, the estimated less the planned capture point
             (m, world x, y).
         limits: :class:`StepAdjustmentLimits`.
+        gain: the shift per metre of error; ``limits.gain`` if None.
 
     Returns:
         The adjusted plan, the new ``foot_shift`` (the swing foot's entry is
@@ -152,18 +174,52 @@ def adjust_plan(
         return base, dict(foot_shift), walk_shift
     swing = base.steps[0]
     stance = base.right if swing.side == "l" else base.left
-    extra = bounded_shift(step_shift(capture_error, limits), swing, stance, walk_shift, limits)
+    extra = bounded_shift(step_shift(capture_error, limits, gain), swing, stance, walk_shift, limits)
     walk = (walk_shift[0] + extra[0], walk_shift[1] + extra[1])
     shifts = dict(foot_shift)
     shifts[swing.side] = walk
     return adjusted_plan(plan, foot_shift, walk), shifts, walk
 
 
+#: The peak speed of a smoothstep move over its mean speed (the largest of
+#: ds/dτ for :func:`handwalk.walking.gait.smoothstep`, at τ = ½).
+SMOOTHSTEP_PEAK_RATE = 35.0 / 16.0
+
+
 def readjustable(source: StepPlan, t_now: float, margin_s: float) -> bool:
     """Whether ``source``'s step may still be chosen again at ``t_now`` (s):
-    its plan has started and its swing foot lifts more than ``margin_s``
-    (s) from now."""
-    return bool(source.steps) and source.t_start <= t_now <= source.steps[0].t_lift - margin_s
+    its plan has started, and its swing foot lifts more than ``margin_s``
+    (s) from now, or has lifted and lands more than ``margin_s`` from now."""
+    if not source.steps or t_now < source.t_start:
+        return False
+    step = source.steps[0]
+    return t_now <= step.t_lift - margin_s or step.t_lift < t_now <= step.t_touchdown - margin_s
+
+
+def swing_bounded(move: tuple[float, float], time_left_s: float, limits: StepAdjustmentLimits) -> tuple[float, float]:
+    """``move`` (m, world) of a landing in the air, scaled down so that its
+    smoothstep over ``time_left_s`` (s) to the touchdown adds at most
+    ``limits.swing_speed_mps`` to the foot's speed."""
+    largest = limits.swing_speed_mps * max(time_left_s, 0.0) / SMOOTHSTEP_PEAK_RATE
+    norm = math.hypot(*move)
+    if norm <= largest:
+        return move
+    return move[0] * largest / norm, move[1] * largest / norm
+
+
+def not_inward(move: tuple[float, float], landing: Footprint) -> tuple[float, float]:
+    """``move`` (m, world) of ``landing`` without its part toward the
+    stance foot (lateral, in the landing's frame). A push toward the stance
+    side puts the capture point beyond the stance foot, where a swing foot
+    that may not cross it cannot reach; moving it inward only narrows the
+    stance that the next steps recover from."""
+    c, s = math.cos(landing.yaw), math.sin(landing.yaw)
+    forward = c * move[0] + s * move[1]
+    lateral = -s * move[0] + c * move[1]
+    outward = 1.0 if landing.side == "l" else -1.0
+    if outward * lateral < 0.0:
+        lateral = 0.0
+    return c * forward - s * lateral, s * forward + c * lateral
 
 
 def readjusted_plan(
@@ -177,18 +233,56 @@ def readjusted_plan(
     margin_s: float,
 ) -> tuple[StepPlan, dict[str, tuple[float, float]], tuple[float, float]] | None:
     """The plan of the step under way chosen again for the capture-point
-    error now, while both feet still stand: :func:`adjust_plan` of
-    ``source`` from the shifts it started from (``start_shift``,
-    ``start_walk``), re-timed to start at ``t_now`` (s), whose double
-    support then moves the ZMP from where it is onto the support foot by the
-    same lift-off. None when the swing foot lifts within ``margin_s`` (s)
-    of now, or when the new walk shift differs from ``applied_walk`` (m) by
-    no more than the deadband on either axis: a new plan regenerates the
-    pattern, which only a real change is worth."""
+    error now: :func:`adjust_plan` of ``source`` from the shifts it started
+    from (``start_shift``, ``start_walk``), re-timed to start at ``t_now``
+    (s).
+
+    While both feet stand, the re-timed double support moves the ZMP from
+    where it is onto the support foot by the same lift-off. Once the foot is
+    in the air the plan starts in flight (:attr:`StepPlan.in_flight`), the
+    error counts with ``limits.swing_gain``, and the landing's move from
+    ``applied_walk`` keeps only its part that is not toward the stance foot
+    (:func:`not_inward`) and is bounded by :func:`swing_bounded` over the
+    swing time left; the generator continues the swing under way into the
+    new landing (:func:`handwalk.walking.gait.continued_swing`).
+
+    ``capture_error`` is the one the step is placed for: the caller holds
+    the largest of the step so far (:func:`held_error`).
+
+    None when :func:`readjustable` says no (``margin_s``, s), or when the new
+    walk shift differs from ``applied_walk`` (m) by no more than the
+    deadband on either axis: a new plan regenerates the pattern, which only
+    a real change is worth."""
     if not readjustable(source, t_now, margin_s):
         return None
-    plan, shifts, walk = adjust_plan(
-        dataclasses.replace(source, t_start=t_now), start_shift, start_walk, capture_error, limits)
-    if max(abs(walk[0] - applied_walk[0]), abs(walk[1] - applied_walk[1])) <= limits.deadband_m:
+    step = source.steps[0]
+    in_air = t_now > step.t_lift
+    gain = limits.swing_gain if in_air else limits.gain
+    if start_walk == applied_walk and step_shift(capture_error, limits, gain) == (0.0, 0.0):
+        return None  # the plan's start chose the same, with no error
+    retimed = dataclasses.replace(source, t_start=t_now)
+    _, _, wanted = adjust_plan(retimed, start_shift, start_walk, capture_error, limits, gain)
+    move = [w - a for w, a in zip(wanted, applied_walk)]
+    if in_air:
+        move = swing_bounded(not_inward((move[0], move[1]), step), step.t_touchdown - t_now, limits)
+    if max(abs(move[0]), abs(move[1])) <= limits.deadband_m:
         return None
-    return plan, shifts, walk
+    walk = (applied_walk[0] + move[0], applied_walk[1] + move[1])
+    shifts = dict(start_shift)
+    shifts[step.side] = walk
+    return adjusted_plan(retimed, start_shift, walk), shifts, walk
+
+
+def held_error(held: tuple[float, float], error: tuple[float, float]) -> tuple[float, float]:
+    """The capture-point error (m, world x, y) a step is placed for: on each
+    axis the larger in size of ``held`` (the step's so far) and ``error``
+    (now), each with its sign.
+
+    A peak, not the error now: once a footprint moves, the regenerated
+    reference heads for it, and its capture point with it (the pattern
+    previews the footprints), so the error read later shrinks by what the
+    move already did, not because the robot needs less. A move undone on a
+    shrinking error would have to be made again. An error that grows past
+    the peak, either way, is new: the robot is falling further."""
+    out = [e if abs(e) > abs(h) else h for h, e in zip(held, error)]
+    return out[0], out[1]
