@@ -140,6 +140,19 @@ def test_with_a_short_lead_the_log_reports_the_held_trajectory():
     assert log.zmp_error_max[0] > 0.01 > 0.001 > log.zmp_error_correctable_max[0]
 
 
+def _generator_alone(first):
+    """A generator on its own, constant hands in reach, with ``first`` (a
+    StepPlan) at its plan input: (generator, simulator, context)."""
+    R_BH, p_BH = bench_hand_offsets()
+    hands = pack_hands(R_BH[0], p_BH[0] + [0.05, 0, 0], R_BH[1], p_BH[1] + [0.05, 0, 0])
+    gen = WalkingPatternGenerator(first.left, first.right, hands, first.params)
+    simulator = Simulator(gen)
+    context = simulator.get_mutable_context()
+    gen.desired_hand_poses_input().FixValue(context, hands)
+    gen.step_plan_input().FixValue(context, first)
+    return gen, simulator, context
+
+
 @pytest.mark.parametrize("shift", [(0.05, 0.0), (-0.03, 0.02), (0.0, -0.04)])
 def test_a_plan_believing_a_foot_elsewhere_does_not_move_it(shift):
     """A plan maker that believes the foot that just landed stands a few
@@ -159,13 +172,7 @@ def test_a_plan_believing_a_foot_elsewhere_does_not_move_it(shift):
     believed = standing_footprint("r", landed.x + shift[0], landed.y + shift[1], 0.0, landed.t_touchdown)
     second = plan_steps(landed.t_touchdown, left, believed, [("l", 0.2, 0.09, 0.0), ("r", 0.3, -0.09, 0.0)], params,
                         1)
-    R_BH, p_BH = bench_hand_offsets()
-    hands = pack_hands(R_BH[0], p_BH[0] + [0.05, 0, 0], R_BH[1], p_BH[1] + [0.05, 0, 0])
-    gen = WalkingPatternGenerator(left, right, hands, params)
-    simulator = Simulator(gen)
-    context = simulator.get_mutable_context()
-    gen.desired_hand_poses_input().FixValue(context, hands)
-    gen.step_plan_input().FixValue(context, first)
+    gen, simulator, context = _generator_alone(first)
     simulator.AdvanceTo(landed.t_touchdown - 0.5e-3)
     gen.step_plan_input().FixValue(context, second)
     simulator.AdvanceTo(landed.t_touchdown + 0.5e-3)
@@ -196,13 +203,7 @@ def test_a_landing_moved_in_the_air_continues_the_swing_under_way(move):
     t_move = step.t_lift + 0.25
     moved = dataclasses.replace(step, x=step.x + move[0], y=step.y + move[1])
     second = dataclasses.replace(first, t_start=t_move, steps=(moved,) + first.steps[1:])
-    R_BH, p_BH = bench_hand_offsets()
-    hands = pack_hands(R_BH[0], p_BH[0] + [0.05, 0, 0], R_BH[1], p_BH[1] + [0.05, 0, 0])
-    gen = WalkingPatternGenerator(left, right, hands, params)
-    simulator = Simulator(gen)
-    context = simulator.get_mutable_context()
-    gen.desired_hand_poses_input().FixValue(context, hands)
-    gen.step_plan_input().FixValue(context, first)
+    gen, simulator, context = _generator_alone(first)
     simulator.AdvanceTo(t_move - 0.5e-3)
     old = gen.reference(context)
     gen.step_plan_input().FixValue(context, second)

@@ -68,25 +68,32 @@ def test_the_hand_stays_at_its_input_during_the_recovery(recovering):
 
 
 
-def _pushed_in_double_support(readjust: bool, monkeypatch):
-    """30 N·s forward (0.1 s) as step 2's double support begins, its right
-    foot about to swing; ``readjust`` False keeps the step adjustment to one
-    choice per plan, at the plan's start (as it was)."""
-    import math
-
-    import handwalk.systems.step_adjustment as step_adjustment
+def _pushed_forward(phase: float, after_s: float):
+    """``fixed_hand`` pushed 30 N·s forward (0.1 s) at ``phase`` of step 2's
+    cycle (bench_balance's PUSHED_STEP), run ``after_s`` past the push."""
     from handwalk.bench_balance import push_time
 
-    if not readjust:
-        monkeypatch.setattr(step_adjustment, "READJUST_MARGIN_S", math.inf)
     base = load_scenario(diagrams_dir() / "fixed_hand.yaml")
-    t_push = push_time(0.0, base)
+    t_push = push_time(phase, base)
     scenario = dataclasses.replace(
-        base, duration_s=t_push + 1.9,
+        base, duration_s=t_push + after_s,
         push=PushConfig(time_s=t_push, duration_s=0.1, force_n=[30.0 / 0.1, 0.0, 0.0]),
     )
     validate(scenario)
     return run_scenario(scenario, out_dir=None, record=False)
+
+
+def _pushed_in_double_support(readjust: bool, monkeypatch):
+    """30 N·s forward as step 2's double support begins, its right foot
+    about to swing; ``readjust`` False keeps the step adjustment to one
+    choice per plan, at the plan's start (as it was)."""
+    import math
+
+    import handwalk.systems.step_adjustment as step_adjustment
+
+    if not readjust:
+        monkeypatch.setattr(step_adjustment, "READJUST_MARGIN_S", math.inf)
+    return _pushed_forward(0.0, 1.9)
 
 
 @pytest.mark.parametrize("readjust", [True, False], ids=["chosen_again", "chosen_once"])
@@ -118,27 +125,19 @@ def _true_step_x(result) -> float:
 
 
 def _pushed_in_the_swing(in_the_air: bool, monkeypatch):
-    """30 N·s forward (0.1 s) in the middle of step 2's cycle, its foot in
-    the air; ``in_the_air`` False turns the landing's moves in the air off
+    """30 N·s forward in the middle of step 2's cycle, its foot in the air;
+    ``in_the_air`` False turns the landing's moves in the air off
     (``swing_gain`` 0), so that the first foot to move is the next one."""
     import functools
 
     import handwalk.scenarios.build as build
-    from handwalk.bench_balance import push_time
     from handwalk.systems.step_adjustment import StepAdjustment
     from handwalk.walking.step_adjustment import StepAdjustmentLimits
 
     if not in_the_air:
         monkeypatch.setattr(build, "StepAdjustment",
                             functools.partial(StepAdjustment, limits=StepAdjustmentLimits(swing_gain=0.0)))
-    base = load_scenario(diagrams_dir() / "fixed_hand.yaml")
-    t_push = push_time(0.5, base)
-    scenario = dataclasses.replace(
-        base, duration_s=t_push + 2.0,
-        push=PushConfig(time_s=t_push, duration_s=0.1, force_n=[30.0 / 0.1, 0.0, 0.0]),
-    )
-    validate(scenario)
-    return run_scenario(scenario, out_dir=None, record=False)
+    return _pushed_forward(0.5, 2.0)
 
 
 @pytest.mark.parametrize("in_the_air", [True, False], ids=["moved_in_the_air", "next_step_only"])
