@@ -90,6 +90,26 @@ def _clamp(v: float, low: float, high: float) -> float:
     return min(max(v, low), high)
 
 
+def _in_frame(v: tuple[float, float], yaw: float) -> tuple[float, float]:
+    """A world vector (x, y) in the frame of a footprint heading ``yaw``
+    (rad): (forward, lateral, + to the left)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * v[0] + s * v[1], -s * v[0] + c * v[1]
+
+
+def _in_world(forward: float, lateral: float, yaw: float) -> tuple[float, float]:
+    """The world vector (x, y) of (forward, lateral) in a footprint's frame
+    heading ``yaw`` (rad): :func:`_in_frame` undone."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * forward - s * lateral, s * forward + c * lateral
+
+
+def _outward(f: Footprint) -> float:
+    """+1 for a left footprint, −1 for a right one: the sign of the lateral
+    direction away from the other foot."""
+    return 1.0 if f.side == "l" else -1.0
+
+
 def bounded_shift(
     shift: tuple[float, float],
     swing: Footprint,
@@ -106,21 +126,17 @@ def bounded_shift(
     then so that the swing sole stays at least ``min_width_m`` to its own
     side of the stance sole.
     """
-    c, s = math.cos(swing.yaw), math.sin(swing.yaw)
-    fwd = c * shift[0] + s * shift[1]
-    lat = -s * shift[0] + c * shift[1]
+    fwd, lat = _in_frame(shift, swing.yaw)
     fwd = _clamp(fwd, -limits.backward_m, limits.forward_m)
     lat = _clamp(lat, -limits.lateral_m, limits.lateral_m)
     # The swing sole's lateral place relative to the stance sole (walking
     # frame of the swing foot), + to the left.
-    dx, dy = swing.x - stance.x, swing.y - stance.y
-    side = 1.0 if swing.side == "l" else -1.0
-    width = side * (-s * dx + c * dy)  # > 0: on its own side
+    side = _outward(swing)
+    width = side * _in_frame((swing.x - stance.x, swing.y - stance.y), swing.yaw)[1]  # > 0: on its own side
     lat_min = limits.min_width_m - width  # side * lat must be >= this
     if side * lat < lat_min:
         lat = side * lat_min
-    x = c * fwd - s * lat
-    y = s * fwd + c * lat
+    x, y = _in_world(fwd, lat, swing.yaw)
     x = _clamp(accumulated[0] + x, -limits.total_m, limits.total_m) - accumulated[0]
     y = _clamp(accumulated[1] + y, -limits.total_m, limits.total_m) - accumulated[1]
     return x, y
@@ -175,9 +191,17 @@ def adjust_plan(
     swing = base.steps[0]
     stance = base.right if swing.side == "l" else base.left
     extra = bounded_shift(step_shift(capture_error, limits, gain), swing, stance, walk_shift, limits)
-    walk = (walk_shift[0] + extra[0], walk_shift[1] + extra[1])
+    return _walked(plan, foot_shift, (walk_shift[0] + extra[0], walk_shift[1] + extra[1]))
+
+
+def _walked(
+    plan: StepPlan, foot_shift: dict[str, tuple[float, float]], walk: tuple[float, float],
+) -> tuple[StepPlan, dict[str, tuple[float, float]], tuple[float, float]]:
+    """``plan`` with the walk shifted by ``walk`` (m, world) from the feet's
+    ``foot_shift``: the adjusted plan, the feet's shifts once its first step
+    has landed (that foot's is ``walk``), and ``walk``."""
     shifts = dict(foot_shift)
-    shifts[swing.side] = walk
+    shifts[plan.steps[0].side] = walk
     return adjusted_plan(plan, foot_shift, walk), shifts, walk
 
 
@@ -213,13 +237,10 @@ def not_inward(move: tuple[float, float], landing: Footprint) -> tuple[float, fl
     side puts the capture point beyond the stance foot, where a swing foot
     that may not cross it cannot reach; moving it inward only narrows the
     stance that the next steps recover from."""
-    c, s = math.cos(landing.yaw), math.sin(landing.yaw)
-    forward = c * move[0] + s * move[1]
-    lateral = -s * move[0] + c * move[1]
-    outward = 1.0 if landing.side == "l" else -1.0
-    if outward * lateral < 0.0:
+    forward, lateral = _in_frame(move, landing.yaw)
+    if _outward(landing) * lateral < 0.0:
         lateral = 0.0
-    return c * forward - s * lateral, s * forward + c * lateral
+    return _in_world(forward, lateral, landing.yaw)
 
 
 def readjusted_plan(
@@ -267,10 +288,7 @@ def readjusted_plan(
         move = swing_bounded(not_inward((move[0], move[1]), step), step.t_touchdown - t_now, limits)
     if max(abs(move[0]), abs(move[1])) <= limits.deadband_m:
         return None
-    walk = (applied_walk[0] + move[0], applied_walk[1] + move[1])
-    shifts = dict(start_shift)
-    shifts[step.side] = walk
-    return adjusted_plan(retimed, start_shift, walk), shifts, walk
+    return _walked(retimed, start_shift, (applied_walk[0] + move[0], applied_walk[1] + move[1]))
 
 
 def held_error(held: tuple[float, float], error: tuple[float, float]) -> tuple[float, float]:
