@@ -97,7 +97,6 @@ def cop_margins_mm(series: dict) -> dict:
 def _outcome(scenario, after_s: float | None = None) -> dict:
     """Runs ``scenario`` (no recording): fall, steps, hand error after
     ``after_s`` (the whole run after settle_s if None) and the CoP margins."""
-    from handwalk.scenarios.metrics import error_stats_mm
     from handwalk.scenarios.run import run_scenario
     from handwalk.scenarios.schema import validate
 
@@ -113,9 +112,34 @@ def _outcome(scenario, after_s: float | None = None) -> dict:
     }
     if after_s is not None and not m["fell"]:
         keep = series["t"] >= after_s
-        stats = error_stats_mm(series["hand_cmd"]["r"][keep], series["hand_true"]["r"][keep])
-        out["hand_error_after_push_mm"] = {k: round(v, 2) for k, v in stats.items()}
+        out.update(after_push_errors_mm(series, keep))
     return out
+
+
+def after_push_errors_mm(series: dict, keep: np.ndarray) -> dict:
+    """The right hand's error after a push (mm: RMS, max, p2p) three ways,
+    from a run's series over the samples ``keep``:
+
+    - ``hand_error_after_push_mm``: the true hand against its input (ground
+      truth), the figure the issue's 10 mm bound is on;
+    - ``hand_error_believed_after_push_mm``: the hand the controllers
+      believe, from the encoders and the dead-reckoned torso, against its
+      input: what the compensator holds;
+    - ``torso_estimate_error_after_push_mm``: the dead-reckoned torso
+      position against the true one. The arms place the hand from that
+      estimate, so its error reaches the true hand as it is, and a foot that
+      slips after its pose was fixed leaves it for the rest of the run.
+    """
+    from handwalk.scenarios.metrics import error_stats_mm
+
+    def rounded(commanded, actual):
+        return {k: round(v, 2) for k, v in error_stats_mm(commanded[keep], actual[keep]).items()}
+
+    return {
+        "hand_error_after_push_mm": rounded(series["hand_cmd"]["r"], series["hand_true"]["r"]),
+        "hand_error_believed_after_push_mm": rounded(series["hand_cmd"]["r"], series["hand_encoder"]["r"]),
+        "torso_estimate_error_after_push_mm": rounded(series["p_WT"], series["p_WT_est"]),
+    }
 
 
 def push_run(direction_deg: float, phase: float, impulse_n_s: float, feedback: bool) -> dict:
@@ -233,16 +257,22 @@ def balance_bench(
     probes: int = 5,
     gain_scales=GAIN_SCALES,
     mass_scales=MASS_SCALES,
+    workers: int = 2,
 ) -> dict:
     """The push sweep, the servo-gain and mass ranges and the CoP margins,
-    feedback on and off; with ``out_dir``, the polar plot ``pushes.png``."""
-    cells = [survived_impulse(d, p, fb, probes) for d, p, fb in push_cells(directions, phases)]
+    feedback on and off; with ``out_dir``, the polar plot ``pushes.png``.
+
+    The cells' bisections and the walks are independent runs: ``workers``
+    processes (a Dask LocalCluster, as for ``handwalk sweep``) run them side
+    by side; 1 runs them here, one by one."""
+    cell_args = push_cells(directions, phases)
+    walk_args = [(fb, g, 1.0) for fb in (True, False) for g in gain_scales]
+    walk_args += [(fb, 1.0, m) for fb in (True, False) for m in mass_scales]
+    cells, walk_rows = _run_all(cell_args, probes, walk_args, workers)
     on = {(c["direction_deg"], c["phase"]): c["survived_n_s"] for c in cells if c["feedback"]}
     off = {(c["direction_deg"], c["phase"]): c["survived_n_s"] for c in cells if not c["feedback"]}
-    walks = {"gain_scale": [], "mass_scale": []}
-    for feedback in (True, False):
-        walks["gain_scale"] += [walk_run(feedback, gain_scale=g) for g in gain_scales]
-        walks["mass_scale"] += [walk_run(feedback, mass_scale=m) for m in mass_scales]
+    n_gain = 2 * len(gain_scales)
+    walks = {"gain_scale": walk_rows[:n_gain], "mass_scale": walk_rows[n_gain:]}
     out: dict = {
         "scenario": "fixed_hand",
         "push_duration_s": PUSH_DURATION_S,
@@ -265,6 +295,27 @@ def balance_bench(
         out_dir.mkdir(parents=True, exist_ok=True)
         plot_survived(cells, out_dir / "pushes.png")
     return out
+
+
+def _run_all(cell_args, probes: int, walk_args, workers: int) -> tuple[list[dict], list[dict]]:
+    """Every cell's :func:`survived_impulse` and every :func:`walk_run`, in
+    order, on ``workers`` processes (1: in this one)."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if workers == 1:
+        return ([survived_impulse(d, p, fb, probes) for d, p, fb in cell_args],
+                [walk_run(fb, gain_scale=g, mass_scale=m) for fb, g, m in walk_args])
+    from handwalk.sweep import open_client
+
+    client, cluster = open_client(workers, None)
+    try:
+        cells = client.map(survived_impulse, *zip(*cell_args), [probes] * len(cell_args), pure=False)
+        walks = client.map(walk_run, *zip(*walk_args), pure=False)
+        return client.gather(cells), client.gather(walks)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 if __name__ == "__main__":  # a reduced run: python -m handwalk.bench_balance OUT [directions] [phases] [probes]
