@@ -17,6 +17,7 @@ from handwalk.model.robot import diagrams_dir, named_yaml
 from handwalk.scenarios.schema import Scenario, SensorNoiseConfig, load_scenario
 from handwalk.systems.sensors import SensorNoise
 from handwalk.walking.balance import ComplianceGains, StabilizerGains
+from handwalk.walking.step_adjustment import StepAdjustmentLimits
 
 SHIPPED = sorted(diagrams_dir().glob("*.yaml"))
 
@@ -46,6 +47,11 @@ def _write(tmp_path, text: str):
         ("name: x\nduration_s: [1.0\n", "YAML syntax error at line"),
         ("name: x\nseed: -1\n", "seed"),
         ("name: x\nhand_command: {moving: [r, r]}\n", "hand_command.moving"),
+        ("name: x\ncompensator: {stabilizer: {step_limits: {lateral_m: -0.1}}}\n",
+         "compensator.stabilizer.step_limits.lateral_m"),
+        ("name: x\ncompensator: {stabilizer: {step_limits: {swing_gain: .inf}}}\n",
+         "compensator.stabilizer.step_limits.swing_gain"),
+        ("name: x\ncompensator: {stabilizer: {step_limits: {lateral: 0.1}}}\n", "lateral"),
         ("# nothing but a comment\n", "holds no scenario"),
     ],
 )
@@ -60,21 +66,40 @@ def test_bad_scenarios_name_the_key_and_the_file(tmp_path, text, key):
 @pytest.mark.parametrize("seed", range(5))
 def test_the_gain_and_noise_keys_are_the_math_types_fields(tmp_path, seed):
     """Seeded random values written under every ComplianceGains field
-    (``compensator``), every StabilizerGains field (``compensator.stabilizer``)
-    and every sensor_noise key load into exactly those gains and that
-    SensorNoise."""
+    (``compensator``), every StabilizerGains field (``compensator.stabilizer``),
+    every StepAdjustmentLimits field (``compensator.stabilizer.step_limits``)
+    and every sensor_noise key load into exactly those gains, limits and
+    that SensorNoise."""
     rng = np.random.default_rng(seed)
     compliance = {f.name: float(rng.uniform(1.5, 40.0)) for f in dataclasses.fields(ComplianceGains)}
     stabilizer = {f.name: float(rng.uniform(0.01, 1.0)) for f in dataclasses.fields(StabilizerGains)}
+    step_limits = {f.name: float(rng.uniform(0.0, 2.0)) for f in dataclasses.fields(StepAdjustmentLimits)}
     noise = {f.name: float(rng.uniform(0.0, 1.0)) for f in dataclasses.fields(SensorNoiseConfig)}
     noise["encoder_counts_per_rev"] = int(rng.integers(0, 2**20))
-    text = yaml.safe_dump({"name": "keys", "compensator": {**compliance, "stabilizer": stabilizer},
+    text = yaml.safe_dump({"name": "keys", "compensator": {**compliance, "stabilizer": {**stabilizer,
+                                                                                       "step_limits": step_limits}},
                            "sensor_noise": noise})
     s = load_scenario(_write(tmp_path, text))
     assert s.compensator.compliance_gains() == ComplianceGains(**compliance)
     assert s.compensator.stabilizer.gains() == StabilizerGains(**stabilizer)
+    assert s.compensator.stabilizer.step_limits.limits() == StepAdjustmentLimits(**step_limits)
     built = SensorNoise(**dataclasses.asdict(s.sensor_noise))
     assert {k: getattr(built, k) for k in noise} == noise
+
+
+def test_the_step_limits_reach_the_built_step_adjustment(tmp_path):
+    """``compensator.stabilizer.step_limits`` in a scenario's YAML is what
+    the step adjustment of its built diagram places steps by; without the
+    block it uses the defaults."""
+    from handwalk.scenarios.build import build_scenario
+
+    base = (diagrams_dir() / "fixed_hand.yaml").read_text(encoding="utf-8")
+    assert build_scenario(load_scenario(_write(tmp_path, base))).systems["step_adjustment"].limits \
+        == StepAdjustmentLimits()
+    data = yaml.safe_load(base)
+    data["compensator"].setdefault("stabilizer", {})["step_limits"] = {"lateral_m": 0.12, "swing_gain": 0.0}
+    built = build_scenario(load_scenario(_write(tmp_path, yaml.safe_dump(data))))
+    assert built.systems["step_adjustment"].limits == StepAdjustmentLimits(lateral_m=0.12, swing_gain=0.0)
 
 
 def test_a_name_is_a_shipped_file_and_a_path_is_itself(tmp_path):

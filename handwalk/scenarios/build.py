@@ -477,7 +477,7 @@ def _add_walking(builder: DiagramBuilder, scenario: Scenario, posture: InitialPo
     if c.feedback and c.stabilizer.enabled and c.stabilizer.step_adjustment and scenario.planner is None:
         # The compensator's capture-point error reaches it once the
         # compensator exists (build_scenario).
-        adjustment = builder.AddSystem(StepAdjustment(initial_plan))
+        adjustment = builder.AddSystem(StepAdjustment(initial_plan, c.stabilizer.step_limits.limits()))
         builder.Connect(plans, adjustment.GetInputPort("step_plan"))
         builder.Connect(adjustment.GetOutputPort("step_plan"), generator.step_plan_input())
         systems["step_adjustment"] = adjustment

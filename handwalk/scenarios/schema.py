@@ -24,6 +24,7 @@ from handwalk.errors import ScenarioError
 from handwalk.model.plant import ModelError
 from handwalk.systems.compensator import CompensatorSettings
 from handwalk.walking.balance import ComplianceGains, StabilizerGains
+from handwalk.walking.step_adjustment import StepAdjustmentLimits
 
 HAND_COMMAND_KINDS = ("fixed", "circle", "linear", "follow_walk")
 EMERGENCY_MODES = ("release", "limp")
@@ -104,6 +105,13 @@ def gain_keys(gains_type: type, method: str) -> type:
 
 
 @dataclasses.dataclass
+class StepLimitsConfig(gain_keys(StepAdjustmentLimits, "limits")):
+    """The step adjustment's gains and gait limits: the keys of
+    :class:`handwalk.walking.step_adjustment.StepAdjustmentLimits` (with
+    their defaults and units there), and ``limits()`` builds them."""
+
+
+@dataclasses.dataclass
 class StabilizerConfig(gain_keys(StabilizerGains, "gains")):
     """The fast DCM stabilizer: its gains are the keys of
     :class:`handwalk.walking.balance.StabilizerGains` (with their defaults
@@ -112,10 +120,12 @@ class StabilizerConfig(gain_keys(StabilizerGains, "gains")):
     enabled: switch it on or off (the slow compliance stays as it is).
     step_adjustment: with it, move the next footprint by the capture-point
         error (:mod:`handwalk.walking.step_adjustment`) when walking.
+    step_limits: the step adjustment's gains and limits.
     """
 
     enabled: bool = True
     step_adjustment: bool = True
+    step_limits: StepLimitsConfig = dataclasses.field(default_factory=StepLimitsConfig)
 
 
 @dataclasses.dataclass
@@ -521,6 +531,9 @@ def validate(s: Scenario) -> None:
         _check(_finite(v) and v >= 0.0, f"compensator.stabilizer.{key}", f"must be >= 0, got {v}")
     _check(_finite(st.filter_s) and 0.0 < st.filter_s <= 1.0, "compensator.stabilizer.filter_s",
            f"must be in (0, 1] s, got {st.filter_s}")
+    for f in dataclasses.fields(StepAdjustmentLimits):
+        v = getattr(st.step_limits, f.name)
+        _check(_finite(v) and v >= 0.0, f"compensator.stabilizer.step_limits.{f.name}", f"must be >= 0, got {v}")
     w = s.walking
     _check(_finite(w.start_s) and w.start_s >= 0.0, "walking.start_s", "must be >= 0")
     _check(isinstance(w.num_steps, int) and 0 <= w.num_steps <= 200, "walking.num_steps", "must be in [0, 200]")

@@ -79,6 +79,11 @@ class StepAdjustment(LeafSystem):
         self.DeclareStateOutputPort("adjustment", self._adjustment)
         self.DeclarePeriodicUnrestrictedUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
 
+    @property
+    def limits(self) -> StepAdjustmentLimits:
+        """The gains and gait limits this step adjustment places steps by."""
+        return self._limits
+
     def _update(self, context, state):
         source = self._source.Eval(context)
         memory = context.get_abstract_state(self._memory).get_value()
