@@ -20,6 +20,8 @@ END_S = 6.8  # without the stabilizer the robot is down by 6.5 s
 #: The bound on the right hand's error after the push (mm): the arm IK holds
 #: the hand while the torso moves by up to the stabilizer's 8 cm.
 HAND_BOUND_MM = 20.0
+#: The issue's bound on the hand during the recovery from 20 N·s forward (mm).
+TARGET_HAND_MM = 10.0
 
 
 def _pushed(impulse_n_s: float, stabilizer: bool):
@@ -65,6 +67,18 @@ def test_the_hand_stays_at_its_input_during_the_recovery(recovering):
     assert stats["max"] < HAND_BOUND_MM
     torso_travel = np.ptp(s["p_WT"][after, 0]) * 1e3
     assert torso_travel > 2.0 * stats["max"]  # the body did move: the bound is the arm's doing
+
+
+def test_the_compensator_holds_the_hand_it_believes_within_the_target(recovering):
+    """After the same push, the hand as the controllers see it (the
+    encoders' arm on the dead-reckoned torso) stays within the issue's
+    10 mm of its input: the compensator's own share of the hand error. What
+    the true hand adds to it is the dead reckoning's error, which the
+    arms, placing the hand from the estimated torso, pass on as it is."""
+    s = recovering.series
+    after = s["t"] >= PUSH_TIME_S
+    believed = error_stats_mm(s["hand_cmd"]["r"][after], s["hand_encoder"]["r"][after])
+    assert believed["max"] < TARGET_HAND_MM
 
 
 
