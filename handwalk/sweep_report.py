@@ -12,7 +12,9 @@ split by each true/false axis (``compensator.feedback``: on and off).
 For a sweep over ``push.impulse_ns`` and ``push.direction_deg`` the survived
 impulse by direction is the largest impulse up to which every run in that
 direction survived (over every phase and other axis); its polar plot has a
-curve per value of each true/false axis.
+curve per value of each true/false axis. Beside it, the impulse up to which
+every run also *held its hands* (:func:`held_hands`): a robot that stays up
+by letting an arm go of its input has not kept the paper's rule.
 """
 
 from __future__ import annotations
@@ -34,6 +36,12 @@ RANDOM_BINS = 8
 
 def survived(record: dict) -> bool:
     return record["status"] == "ok" and not record["metrics"]["fell"]
+
+
+def held_hands(record: dict) -> bool:
+    """Survived with no arm IK emergency: each hand stayed on its input
+    (within the arm's reach) all through the run."""
+    return survived(record) and record["metrics"].get("ik_emergencies", 0) == 0
 
 
 def table_rows(spec, variants, records: dict) -> list[dict]:
@@ -154,19 +162,30 @@ def axis_summaries(spec, base, pairs, axes) -> dict:
 
 def survived_impulse_by_direction(pairs) -> dict:
     """Direction (deg) -> the largest impulse (N·s) up to which every run in
-    that direction survived (0 if the smallest fell), and the smallest that
-    fell (None if none did)."""
+    that direction survived (0 if the smallest fell) and the smallest that
+    fell (None if none did); and the same for the runs that held their
+    hands (:func:`held_hands`)."""
     by_dir: dict = {}
     for params, r in pairs:
         if r is not None and r["status"] == "ok":
-            by_dir.setdefault(params["push.direction_deg"], []).append((params["push.impulse_ns"], survived(r)))
+            by_dir.setdefault(params["push.direction_deg"], []).append((params["push.impulse_ns"], r))
     out = {}
     for d in sorted(by_dir):
-        falls = [i for i, ok in by_dir[d] if not ok]
-        first_fall = min(falls) if falls else None
-        alive = [i for i, ok in by_dir[d] if ok and (first_fall is None or i < first_fall)]
-        out[d] = {"survived_up_to_ns": max(alive) if alive else 0.0, "first_fall_ns": first_fall}
+        survived_up_to, first_fall = _largest_before_first_failure(by_dir[d], survived)
+        held_up_to, first_lost = _largest_before_first_failure(by_dir[d], held_hands)
+        out[d] = {"survived_up_to_ns": survived_up_to, "first_fall_ns": first_fall,
+                  "held_hands_up_to_ns": held_up_to, "first_lost_hands_ns": first_lost}
     return out
+
+
+def _largest_before_first_failure(runs, passed) -> tuple[float, float | None]:
+    """Of ``runs`` ((impulse, record) pairs): the largest impulse below the
+    smallest whose record fails ``passed`` (0 if none passed), and that
+    smallest impulse (None if every record passed)."""
+    failures = [i for i, r in runs if not passed(r)]
+    first = min(failures) if failures else None
+    below = [i for i, r in runs if passed(r) and (first is None or i < first)]
+    return (max(below) if below else 0.0), first
 
 
 def summarize(spec, variants, records: dict) -> dict:
@@ -243,7 +262,8 @@ def plot_success(path, summary: dict) -> None:
 
 
 def plot_push_map(path, push_map: dict) -> None:
-    """Polar plot: the survived impulse (N·s) by push direction."""
+    """Polar plot: the survived impulse (N·s) by push direction (solid), and
+    the impulse survived with the hands held (dotted, the same colour)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -254,8 +274,10 @@ def plot_push_map(path, push_map: dict) -> None:
     for label, by_dir in push_map.items():
         dirs = sorted(by_dir, key=float)
         theta = [math.radians(float(d)) for d in dirs] + [math.radians(float(dirs[0]))]
-        r = [by_dir[d]["survived_up_to_ns"] for d in dirs] + [by_dir[dirs[0]]["survived_up_to_ns"]]
-        ax.plot(theta, r, "o-", label=label)
+        curves = {key: [by_dir[d][key] for d in dirs] + [by_dir[dirs[0]][key]]
+                  for key in ("survived_up_to_ns", "held_hands_up_to_ns")}
+        (line,) = ax.plot(theta, curves["survived_up_to_ns"], "o-", label=label)
+        ax.plot(theta, curves["held_hands_up_to_ns"], ":", color=line.get_color(), label=f"{label}, hands held")
     ax.set_title("survived impulse (N·s) by push direction\n(0° forward, 90° left)")
     ax.legend(loc="lower left", fontsize=8, bbox_to_anchor=(-0.1, -0.12))
     fig.tight_layout()

@@ -166,8 +166,25 @@ def test_survived_impulse_is_the_largest_before_the_first_fall():
     pairs += [({"push.direction_deg": 90, "push.impulse_ns": 10.0}, record(True)),
               ({"push.direction_deg": 90, "push.impulse_ns": 20.0}, {"status": "failed", "metrics": None})]
     m = survived_impulse_by_direction(pairs)
-    assert m[0] == {"survived_up_to_ns": 20.0, "first_fall_ns": 30.0}
-    assert m[90] == {"survived_up_to_ns": 0.0, "first_fall_ns": 10.0}
+    assert m[0] == {"survived_up_to_ns": 20.0, "first_fall_ns": 30.0,
+                    "held_hands_up_to_ns": 20.0, "first_lost_hands_ns": 30.0}
+    assert m[90] == {"survived_up_to_ns": 0.0, "first_fall_ns": 10.0,
+                     "held_hands_up_to_ns": 0.0, "first_lost_hands_ns": 10.0}
+
+
+def test_held_hands_is_survival_without_an_arm_emergency():
+    """A run that stays up by letting an arm go (an IK emergency) survives
+    but does not hold its hands: the held impulse stops below it, the
+    survived one does not."""
+
+    def record(fell, emergencies):
+        return {"status": "ok", "metrics": {"fell": fell, "ik_emergencies": emergencies}}
+
+    pairs = [({"push.direction_deg": 0, "push.impulse_ns": i}, record(f, e)) for i, f, e in
+             ((10.0, False, 0), (20.0, False, 2), (30.0, False, 0), (40.0, True, 3))]
+    m = survived_impulse_by_direction(pairs)[0]
+    assert (m["survived_up_to_ns"], m["first_fall_ns"]) == (30.0, 40.0)
+    assert (m["held_hands_up_to_ns"], m["first_lost_hands_ns"]) == (10.0, 20.0)
 
 
 def test_summary_of_a_random_sweep_bins_its_axis_and_finds_where_falls_begin():
