@@ -82,15 +82,19 @@ def test_the_compensator_holds_the_hand_it_believes_within_the_target(recovering
 
 
 
-def _pushed_forward(phase: float, after_s: float):
+def _pushed_forward(phase: float, after_s: float, **step_limits):
     """``fixed_hand`` pushed 30 N·s forward (0.1 s) at ``phase`` of step 2's
-    cycle (bench_balance's PUSHED_STEP), run ``after_s`` past the push."""
+    cycle (bench_balance's PUSHED_STEP), run ``after_s`` past the push;
+    ``step_limits`` set keys of ``compensator.stabilizer.step_limits``."""
     from handwalk.bench_balance import push_time
 
     base = load_scenario(diagrams_dir() / "fixed_hand.yaml")
     t_push = push_time(phase, base)
+    stabilizer = base.compensator.stabilizer
+    stabilizer = dataclasses.replace(stabilizer, step_limits=dataclasses.replace(stabilizer.step_limits, **step_limits))
     scenario = dataclasses.replace(
         base, duration_s=t_push + after_s,
+        compensator=dataclasses.replace(base.compensator, stabilizer=stabilizer),
         push=PushConfig(time_s=t_push, duration_s=0.1, force_n=[30.0 / 0.1, 0.0, 0.0]),
     )
     validate(scenario)
@@ -138,29 +142,14 @@ def _true_step_x(result) -> float:
     return float(landed[0] - lifted[0])
 
 
-def _pushed_in_the_swing(in_the_air: bool, monkeypatch):
-    """30 N·s forward in the middle of step 2's cycle, its foot in the air;
-    ``in_the_air`` False turns the landing's moves in the air off
-    (``swing_gain`` 0), so that the first foot to move is the next one."""
-    import functools
-
-    import handwalk.scenarios.build as build
-    from handwalk.systems.step_adjustment import StepAdjustment
-    from handwalk.walking.step_adjustment import StepAdjustmentLimits
-
-    if not in_the_air:
-        monkeypatch.setattr(build, "StepAdjustment",
-                            functools.partial(StepAdjustment, limits=StepAdjustmentLimits(swing_gain=0.0)))
-    return _pushed_forward(0.5, 2.0)
-
-
 @pytest.mark.parametrize("in_the_air", [True, False], ids=["moved_in_the_air", "next_step_only"])
-def test_a_push_in_the_swing_moves_the_landing_while_the_foot_is_in_the_air(in_the_air, monkeypatch):
+def test_a_push_in_the_swing_moves_the_landing_while_the_foot_is_in_the_air(in_the_air):
     """The forward target push (30 N·s) at mid-swing: with the landing
     moved in the air the robot keeps stepping, and the true swing sole
     lands ahead of where it lifted from by more than the deadband; with the
-    first move a step later the robot falls."""
-    result = _pushed_in_the_swing(in_the_air, monkeypatch)
+    first move a step later (the scenario's ``step_limits.swing_gain`` 0)
+    the robot falls."""
+    result = _pushed_forward(0.5, 2.0) if in_the_air else _pushed_forward(0.5, 2.0, swing_gain=0.0)
     if in_the_air:
         assert not result.metrics["fell"]
         assert _true_step_x(result) > 0.03  # the deadband
