@@ -95,8 +95,9 @@ def cop_margins_mm(series: dict) -> dict:
 
 
 def _outcome(scenario, after_s: float | None = None) -> dict:
-    """Runs ``scenario`` (no recording): fall, steps, hand error after
-    ``after_s`` (the whole run after settle_s if None) and the CoP margins."""
+    """Runs ``scenario`` (no recording): fall, steps, the hand error, the CoP
+    margins and, after ``after_s`` (s) if given, the three after-push
+    figures of :func:`after_push_errors_mm`."""
     from handwalk.scenarios.run import run_scenario
     from handwalk.scenarios.schema import validate
 
@@ -127,8 +128,9 @@ def after_push_errors_mm(series: dict, keep: np.ndarray) -> dict:
       input: what the compensator holds;
     - ``torso_estimate_error_after_push_mm``: the dead-reckoned torso
       position against the true one. The arms place the hand from that
-      estimate, so its error reaches the true hand as it is, and a foot that
-      slips after its pose was fixed leaves it for the rest of the run.
+      estimate, so its position error reaches the true hand as it is (the
+      attitude's error adds its rotation of the arm), and a foot that slips
+      after its pose was fixed leaves it for the rest of the run.
     """
     from handwalk.scenarios.metrics import error_stats_mm
 
@@ -309,8 +311,9 @@ def _run_all(cell_args, probes: int, walk_args, workers: int) -> tuple[list[dict
 
     client, cluster = open_client(workers, None)
     try:
-        cells = client.map(survived_impulse, *zip(*cell_args), [probes] * len(cell_args), pure=False)
-        walks = client.map(walk_run, *zip(*walk_args), pure=False)
+        cells = client.map(survived_impulse, *zip(*cell_args), [probes] * len(cell_args), pure=False) \
+            if cell_args else []
+        walks = client.map(walk_run, *zip(*walk_args), pure=False) if walk_args else []
         return client.gather(cells), client.gather(walks)
     finally:
         client.close()

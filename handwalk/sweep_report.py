@@ -14,7 +14,8 @@ impulse by direction is the largest impulse up to which every run in that
 direction survived (over every phase and other axis); its polar plot has a
 curve per value of each true/false axis. Beside it, the impulse up to which
 every run also *held its hands* (:func:`held_hands`): a robot that stays up
-by letting an arm go of its input has not kept the paper's rule.
+because its arm IK gave a hand up has not kept the paper's rule (the
+first impulse that did not hold them counts falls too).
 """
 
 from __future__ import annotations
@@ -39,9 +40,10 @@ def survived(record: dict) -> bool:
 
 
 def held_hands(record: dict) -> bool:
-    """Survived with no arm IK emergency: each hand stayed on its input
-    (within the arm's reach) all through the run."""
-    return survived(record) and record["metrics"].get("ik_emergencies", 0) == 0
+    """Survived with no arm IK emergency: the arm IK never gave a hand up
+    (released or limp) because its input left the arm's reach. Not an error
+    bound: a held hand can still be millimetres off its input."""
+    return survived(record) and record["metrics"]["ik_emergencies"] == 0
 
 
 def table_rows(spec, variants, records: dict) -> list[dict]:

@@ -69,15 +69,16 @@ def test_the_hand_stays_at_its_input_during_the_recovery(recovering):
     assert torso_travel > 2.0 * stats["max"]  # the body did move: the bound is the arm's doing
 
 
-def test_the_compensator_holds_the_hand_it_believes_within_the_target(recovering):
-    """After the same push, the hand as the controllers see it (the
-    encoders' arm on the dead-reckoned torso) stays within the issue's
-    10 mm of its input: the compensator's own share of the hand error. What
-    the true hand adds to it is the dead reckoning's error, which the
-    arms, placing the hand from the estimated torso, pass on as it is."""
+def test_the_hand_stays_within_the_target_true_and_believed(recovering):
+    """After the same push the true hand stays within the issue's 10 mm of
+    its input, and so does the hand as the controllers see it (the
+    encoders' arm on the dead-reckoned torso), the compensator's own share:
+    what the true hand adds to it is the dead reckoning's error."""
     s = recovering.series
     after = s["t"] >= PUSH_TIME_S
+    true = error_stats_mm(s["hand_cmd"]["r"][after], s["hand_true"]["r"][after])
     believed = error_stats_mm(s["hand_cmd"]["r"][after], s["hand_encoder"]["r"][after])
+    assert true["max"] < TARGET_HAND_MM
     assert believed["max"] < TARGET_HAND_MM
 
 

@@ -186,6 +186,12 @@ def test_a_push_in_the_swing_moves_the_landing_in_the_air():
     off = StepAdjustmentLimits(swing_gain=0.0)
     t_mid = 0.5 * (step.t_lift + step.t_touchdown)
     assert readjusted_plan(source, t_mid, zero, (0.0, 0.0), (0.0, 0.0), big, off, 0.02) is None
+    # Off means off even when the plan's start already moved the step: the
+    # landing is not pulled back toward the footstep list in the air.
+    start_error = (0.05, 0.0)
+    _, _, started = adjust_plan(source, zero, (0.0, 0.0), start_error, off)
+    assert started[0] > off.deadband_m
+    assert readjusted_plan(source, t_mid, zero, (0.0, 0.0), started, (0.055, 0.0), off, 0.02) is None
 
 
 def test_swing_bounded_scales_a_move_to_the_speed_it_may_add():

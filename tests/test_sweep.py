@@ -158,7 +158,7 @@ def test_boundary_is_where_falls_begin_on_either_side_of_the_reference():
 
 def test_survived_impulse_is_the_largest_before_the_first_fall():
     def record(fell):
-        return {"status": "ok", "metrics": {"fell": fell}}
+        return {"status": "ok", "metrics": {"fell": fell, "ik_emergencies": 0}}
 
     # Direction 0: 10 and 20 survive, 30 falls, 40 survives (luck, not margin).
     pairs = [({"push.direction_deg": 0, "push.impulse_ns": i}, record(f)) for i, f in

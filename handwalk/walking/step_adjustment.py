@@ -278,6 +278,8 @@ def readjusted_plan(
         return None
     step = source.steps[0]
     in_air = t_now > step.t_lift
+    if in_air and limits.swing_gain == 0.0:
+        return None  # moves in the air are off: the landing stays as the lift-off left it
     gain = limits.swing_gain if in_air else limits.gain
     if start_walk == applied_walk and step_shift(capture_error, limits, gain) == (0.0, 0.0):
         return None  # the plan's start chose the same, with no error
