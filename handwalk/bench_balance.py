@@ -307,18 +307,13 @@ def _run_all(cell_args, probes: int, walk_args, workers: int) -> tuple[list[dict
     if workers == 1:
         return ([survived_impulse(d, p, fb, probes) for d, p, fb in cell_args],
                 [walk_run(fb, gain_scale=g, mass_scale=m) for fb, g, m in walk_args])
-    from handwalk.sweep import open_client
+    from handwalk.sweep import dask_client
 
-    client, cluster = open_client(workers, None)
-    try:
+    with dask_client(workers, None) as (client, _):
         cells = client.map(survived_impulse, *zip(*cell_args), [probes] * len(cell_args), pure=False) \
             if cell_args else []
         walks = client.map(walk_run, *zip(*walk_args), pure=False) if walk_args else []
         return client.gather(cells), client.gather(walks)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 if __name__ == "__main__":  # a reduced run: python -m handwalk.bench_balance OUT [directions] [phases] [probes]

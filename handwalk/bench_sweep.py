@@ -38,14 +38,13 @@ def sweep_bench(repeats: int = 3, workers: int = 2, runs: int = RUNS, duration_s
     ratio (median over repeats)."""
     import dataclasses
 
-    from handwalk.sweep import open_client, expand, run_sweep, run_variant
+    from handwalk.sweep import dask_client, expand, run_sweep, run_variant
 
     spec = bench_spec(runs, duration_s)
     variants = expand(spec)
     warm = dataclasses.replace(variants[0].scenario, duration_s=0.05, settle_s=0.0)
     t0 = time.perf_counter()
-    client, cluster = open_client(workers, None)
-    try:
+    with dask_client(workers, None) as (client, cluster):
         cluster_start_s = time.perf_counter() - t0
         client.run(run_variant, warm)  # on every worker
         run_variant(warm)
@@ -63,9 +62,6 @@ def sweep_bench(repeats: int = 3, workers: int = 2, runs: int = RUNS, duration_s
             failed = [r["error"] for r in outcome.records.values() if r["status"] != "ok"]
             if failed:
                 raise RuntimeError(f"a bench sweep run failed: {failed[0]}")
-    finally:
-        client.close()
-        cluster.close()
     ratios = [a / b for a, b in zip(one_by_one, on_workers)]
     return {
         "workers": workers,

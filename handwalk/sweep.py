@@ -50,6 +50,7 @@ as failed with its error, and the sweep goes on.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import hashlib
@@ -559,9 +560,23 @@ class SweepOutcome:
 CLUSTER_CONFIG = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
 
 
-def open_client(workers: int, scheduler: str | None):
-    """A Dask client: of a new LocalCluster of ``workers`` processes with one
-    thread each, or of the cluster whose scheduler is at ``scheduler``."""
+@contextlib.contextmanager
+def dask_client(workers: int, scheduler: str | None):
+    """A Dask client and the LocalCluster it runs on, closed on leaving the
+    ``with``: a new cluster of ``workers`` processes with one thread each,
+    or (cluster None) the cluster whose scheduler is at ``scheduler``."""
+    client, cluster = _open_client(workers, scheduler)
+    try:
+        yield client, cluster
+    finally:
+        try:
+            client.close()
+        finally:
+            if cluster is not None:
+                cluster.close()
+
+
+def _open_client(workers: int, scheduler: str | None):
     import dask
     from distributed import Client, LocalCluster
 
@@ -653,30 +668,27 @@ def run_sweep(
 def _run_on_dask(todo, out: Path, workers: int, scheduler, progress: bool, faults: dict, records: dict) -> None:
     from distributed import as_completed
 
-    client, cluster = open_client(workers, scheduler)
-    bar = _Progress(len(todo), progress)
-    try:
-        slots = max(1, sum(client.nthreads().values()))
-        futures = {
-            client.submit(run_variant, v.scenario, faults.get(v.id), key=f"handwalk-variant-{v.id}", pure=False): v
-            for v in todo
-        }
-        done = failed = 0
-        for future in as_completed(futures):
-            v = futures[future]
-            if future.status == "finished":
-                record = write_result(out, v, future.result(), None)
-            else:
-                exc = future.exception()
-                record = write_result(out, v, None, _error_line(exc))
-                failed += 1
-                log.warning("variant %s %s failed: %s", v.id, _short(v.params), record["error"])
-            records[v.id] = record
-            done += 1
-            bar.update(done, failed, min(slots, len(todo) - done))
-            future.release()
-    finally:
-        bar.close()
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    with dask_client(workers, scheduler) as (client, _):
+        bar = _Progress(len(todo), progress)
+        try:
+            slots = max(1, sum(client.nthreads().values()))
+            futures = {
+                client.submit(run_variant, v.scenario, faults.get(v.id), key=f"handwalk-variant-{v.id}", pure=False): v
+                for v in todo
+            }
+            done = failed = 0
+            for future in as_completed(futures):
+                v = futures[future]
+                if future.status == "finished":
+                    record = write_result(out, v, future.result(), None)
+                else:
+                    exc = future.exception()
+                    record = write_result(out, v, None, _error_line(exc))
+                    failed += 1
+                    log.warning("variant %s %s failed: %s", v.id, _short(v.params), record["error"])
+                records[v.id] = record
+                done += 1
+                bar.update(done, failed, min(slots, len(todo) - done))
+                future.release()
+        finally:
+            bar.close()
