@@ -119,14 +119,15 @@ def _outcome(scenario, after_s: float | None = None) -> dict:
 
 def after_push_errors_mm(series: dict, keep: np.ndarray) -> dict:
     """The right hand's error after a push (mm: RMS, max, p2p) three ways,
-    from a run's series over the samples ``keep``:
+    from a run's series over the samples ``keep``, named as metrics.json
+    names the same figures over the whole run with ``_after_push``:
 
     - ``hand_error_after_push_mm``: the true hand against its input (ground
       truth), the figure the issue's 10 mm bound is on;
-    - ``hand_error_believed_after_push_mm``: the hand the controllers
+    - ``hand_error_encoder_after_push_mm``: the hand the controllers
       believe, from the encoders and the dead-reckoned torso, against its
       input: what the compensator holds;
-    - ``torso_estimate_error_after_push_mm``: the dead-reckoned torso
+    - ``estimator_error_after_push_mm``: the dead-reckoned torso
       position against the true one. The arms place the hand from that
       estimate, so its position error reaches the true hand as it is (the
       attitude's error adds its rotation of the arm), and a foot that slips
@@ -139,8 +140,8 @@ def after_push_errors_mm(series: dict, keep: np.ndarray) -> dict:
 
     return {
         "hand_error_after_push_mm": rounded(series["hand_cmd"]["r"], series["hand_true"]["r"]),
-        "hand_error_believed_after_push_mm": rounded(series["hand_cmd"]["r"], series["hand_encoder"]["r"]),
-        "torso_estimate_error_after_push_mm": rounded(series["p_WT"], series["p_WT_est"]),
+        "hand_error_encoder_after_push_mm": rounded(series["hand_cmd"]["r"], series["hand_encoder"]["r"]),
+        "estimator_error_after_push_mm": rounded(series["p_WT"], series["p_WT_est"]),
     }
 
 

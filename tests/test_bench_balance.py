@@ -58,8 +58,8 @@ def test_after_push_errors_split_the_hand_error_by_its_source():
               "p_WT": p_WT, "p_WT_est": p_WT + d}
     keep = np.arange(n) >= 10
     out = after_push_errors_mm(series, keep)
-    assert out["hand_error_believed_after_push_mm"]["max"] == pytest.approx(1e3 * np.linalg.norm(b), abs=0.01)
-    assert out["torso_estimate_error_after_push_mm"]["max"] == pytest.approx(1e3 * np.linalg.norm(d), abs=0.01)
+    assert out["hand_error_encoder_after_push_mm"]["max"] == pytest.approx(1e3 * np.linalg.norm(b), abs=0.01)
+    assert out["estimator_error_after_push_mm"]["max"] == pytest.approx(1e3 * np.linalg.norm(d), abs=0.01)
     assert out["hand_error_after_push_mm"]["max"] == pytest.approx(1e3 * np.linalg.norm(b - d), abs=0.01)
     assert all(v["p2p"] == pytest.approx(0.0, abs=0.01) for v in out.values())  # constant offsets
 
