@@ -222,12 +222,13 @@ def test_tare_is_the_running_mean_of_the_residuals():
     rng = np.random.default_rng(34)
     bias = np.array([0.1, -0.2, 0.05, 3.0, -2.0, 1.5])
     samples = bias + rng.normal(0.0, 1.0, (400, 6))
-    total, count = (0.0,) * 6, 0.0
+    total, count, tare = np.zeros(6), 0.0, np.zeros(6)
     for s in samples:
-        total, count, tare = tare_accumulate(total, count, s)
+        count = tare_accumulate(total, count, s, tare)
     assert count == 400
+    np.testing.assert_allclose(total, samples.sum(axis=0), rtol=1e-12)
     np.testing.assert_allclose(tare, samples.mean(axis=0), rtol=1e-12)
-    assert np.all(np.abs(np.array(tare) - bias) < 4.0 / math.sqrt(400))
+    assert np.all(np.abs(tare - bias) < 4.0 / math.sqrt(400))
 
 
 # ---------------------------------------------------------------------------

@@ -2,9 +2,11 @@
 1 kHz: the feet's tare, the ZMP from the believed soles, and its low-pass,
 in one system.
 
-The three are one LeafSystem because each call from C++ into Python has a
-fixed cost in a running Diagram, whatever its arithmetic: as three systems
-they make six calls a tick, as one three. The math is in
+The three are one LeafSystem, and its outputs and its update share one
+cache entry (:class:`ZmpReading`), because each call from C++ into Python
+has a fixed cost in a running Diagram whatever its arithmetic: the ZMP is
+computed once a tick, and the system makes three calls a tick (the two
+outputs the controllers read and the update). The math is compiled, in
 :mod:`handwalk.walking.filters` (tare, low-pass) and
 :mod:`handwalk.walking.foot_zmp` (the ZMP of the readings); the state
 (tares, sums, filter output) lives in the Context.
@@ -12,10 +14,12 @@ they make six calls a tick, as one three. The math is in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import Value
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.model import spec
@@ -26,8 +30,8 @@ from handwalk.systems.sensors import (
     FootSensorGeometry,
     zmp_of_stacked_readings,
 )
-from handwalk.walking.foot_zmp import geometry_array, plate_wrench_S
-from handwalk.walking.filters import low_pass_gain, low_pass_step, tare_accumulate
+from handwalk.walking.foot_zmp import geometry_array
+from handwalk.walking.filters import learn_foot_tares, low_pass_gain, low_pass_step
 
 #: A foot whose reading is within this (N) of the plate's weight, along the
 #: sole normal and after the current tare, is taken to be in the air ...
@@ -35,6 +39,18 @@ UNLOADED_N = 20.0
 #: ... once it has been so this long (s): the first tens of ms after the
 #: load leaves a foot it may still brush the ground.
 UNLOADED_SETTLE_S = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class ZmpReading:
+    """One tick's outputs of :class:`MeasuredZmp`: the low-passed p_WZ_xy
+    (2, m), p_WZ (3, m, world), each foot's normal force (2, N) and the
+    tared readings (24)."""
+
+    p_WZ_xy: tuple
+    p_WZ: np.ndarray
+    normals: np.ndarray
+    tared: np.ndarray
 
 
 class MeasuredZmp(LeafSystem):
@@ -77,7 +93,7 @@ class MeasuredZmp(LeafSystem):
         self._gain = low_pass_gain(time_constant_s, CONTROL_PERIOD_S)
         self._learns_tare = bool(tare)
         self._min_force = float(min_normal_force)
-        self._rows = (FOOT_ROWS.start, FOOT_ROWS.start + 6)  # the left foot's first row, the right's
+        self._rows = np.array([FOOT_ROWS.start, FOOT_ROWS.start + 6], dtype=np.int64)  # each foot's first row
         self._geometry = geometry_array([FootSensorGeometry.from_spec(s) for s in spec.SIDES])
         n = 6 * len(FT_SENSORS)
         self._raw = self.DeclareVectorInputPort("wrenches", n)
@@ -89,14 +105,20 @@ class MeasuredZmp(LeafSystem):
         self._y = self.DeclareDiscreteState(2)
         self._primed = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
-        inputs = {self._raw.ticket(), self._poses.ticket(), self.xd_ticket()}
+        # Every output and the update read one reading of this tick's inputs,
+        # computed once (each call from C++ into Python costs microseconds).
+        self._reading = self.DeclareCacheEntry(
+            "the tick's ZMP reading",
+            ValueProducer(allocate=lambda: Value[object](None), calc=self._calc_reading),
+            prerequisites_of_calc={self._raw.ticket(), self._poses.ticket(), self.xd_ticket()},
+        )
         for name, size, calc in (
             ("p_WZ_xy", 2, self._calc_filtered),
             ("p_WZ", 3, self._calc_p_WZ),
             ("foot_normal_forces", 2, self._calc_foot_normal_forces),
             ("wrenches", n, self._calc_wrenches),
         ):
-            self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc=inputs)
+            self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc={self._reading.ticket()})
 
     @property
     def gain(self) -> float:
@@ -107,59 +129,34 @@ class MeasuredZmp(LeafSystem):
         """The current tare (24, :data:`FT_SENSORS` order)."""
         return context.get_discrete_state(self._tare).get_value().copy()
 
-    def _tared(self, context) -> np.ndarray:
-        """The readings less the tare (24)."""
-        return self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value()
-
-    def _zmp(self, context) -> tuple[np.ndarray, np.ndarray]:
-        """p_WZ (3) of the tared readings and the believed soles, and each
-        foot's normal force (2)."""
-        p_WZ, _, normals = zmp_of_stacked_readings(self._tared(context), self._poses.Eval(context).reshape(2, 12),
+    def _calc_reading(self, context, value):
+        tared = self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value()
+        p_WZ, _, normals = zmp_of_stacked_readings(tared, self._poses.Eval(context).reshape(2, 12),
                                                    self._geometry, self._min_force)
-        return p_WZ, normals
-
-    def _filtered(self, context, p_WZ):
         u = p_WZ[:2].tolist()
-        if context.get_discrete_state(self._primed).get_value()[0] <= 0.0:
-            return u
-        return low_pass_step(context.get_discrete_state(self._y).get_value().tolist(), u, self._gain)
+        if context.get_discrete_state(self._primed).get_value()[0] > 0.0:
+            u = low_pass_step(context.get_discrete_state(self._y).get_value().tolist(), u, self._gain)
+        value.set_value(ZmpReading(tuple(u), p_WZ, normals, tared))
 
     def _calc_filtered(self, context, output):
-        output.SetFromVector(self._filtered(context, self._zmp(context)[0]))
+        output.SetFromVector(self._reading.Eval(context).p_WZ_xy)
 
     def _calc_p_WZ(self, context, output):
-        output.SetFromVector(self._zmp(context)[0])
+        output.SetFromVector(self._reading.Eval(context).p_WZ)
 
     def _calc_foot_normal_forces(self, context, output):
-        output.SetFromVector(self._zmp(context)[1])
+        output.SetFromVector(self._reading.Eval(context).normals)
 
     def _calc_wrenches(self, context, output):
-        output.SetFromVector(self._tared(context))
+        output.SetFromVector(self._reading.Eval(context).tared)
 
     def _update(self, context, discrete_state):
-        discrete_state.get_mutable_value(self._y)[:] = self._filtered(context, self._zmp(context)[0])
+        discrete_state.get_mutable_value(self._y)[:] = self._reading.Eval(context).p_WZ_xy
         discrete_state.get_mutable_value(self._primed)[0] = 1.0
         if self._learns_tare:
-            self._learn_tare(context, discrete_state)
-
-    def _learn_tare(self, context, discrete_state):
-        raw = self._raw.Eval(context).tolist()
-        poses = self._poses.Eval(context).tolist()
-        tare = discrete_state.get_mutable_value(self._tare)
-        sums = discrete_state.get_mutable_value(self._sums)
-        counts = discrete_state.get_mutable_value(self._counts)
-        since = discrete_state.get_mutable_value(self._unloaded_since)
-        t = context.get_time()
-        for k, row in enumerate(self._rows):
-            expected = plate_wrench_S(self._geometry, k, *poses[12 * k + 6 : 12 * k + 9])
-            residual = [r - e for r, e in zip(raw[row : row + 6], expected)]
-            if abs(residual[5] - tare[row + 5]) >= UNLOADED_N:
-                since[k] = math.inf
-                continue
-            if since[k] == math.inf:
-                since[k] = t
-            if t - since[k] >= UNLOADED_SETTLE_S:
-                total, count, mean = tare_accumulate(sums[6 * k : 6 * k + 6].tolist(), counts[k], residual)
-                sums[6 * k : 6 * k + 6] = total
-                counts[k] = count
-                tare[row : row + 6] = mean
+            learn_foot_tares(
+                self._raw.Eval(context), self._poses.Eval(context), self._geometry, self._rows,
+                context.get_time(), UNLOADED_N, UNLOADED_SETTLE_S,
+                discrete_state.get_mutable_value(self._tare), discrete_state.get_mutable_value(self._sums),
+                discrete_state.get_mutable_value(self._counts), discrete_state.get_mutable_value(self._unloaded_since),
+            )

@@ -37,7 +37,7 @@ Noise
 -----
 White Gaussian noise with the standard deviations of :class:`SensorNoise`,
 one fresh sample per tick; the encoders' readings are also rounded to whole
-counts of an absolute encoder (:func:`quantize`), and each F/T channel
+counts of an absolute encoder (:func:`encoder_reading`), and each F/T channel
 carries a constant offset drawn once from the seed (what a tare removes:
 :mod:`handwalk.systems.measurement_filters`). Sample k of a channel is a pure function of
 (scenario seed, sensor stream, k) (:class:`GaussianSequence`), so readings are
@@ -84,7 +84,7 @@ from pydrake.systems.sensors import Accelerometer, Gyroscope
 from handwalk.kinematics.attitude import quaternion_exp, quaternion_multiply
 from handwalk.model import spec
 from handwalk.model.plant import SimulatedRobot
-from handwalk.util.jit import c_array
+from handwalk.util.jit import c_array, kernel
 from handwalk.walking.foot_zmp import geometry_array, zmp_of_feet
 
 #: Below this total normal force (N) the robot is taken to be in the air and
@@ -229,27 +229,24 @@ def quaternion_right_matrix(q_BC: np.ndarray) -> np.ndarray:
     return np.array([[w, -x, -y, -z], [x, w, z, -y], [y, -z, w, x], [z, y, -x, w]])
 
 
-class Quantizer:
-    """Rounds each channel to the nearest multiple of its ``step`` (an
-    absolute encoder's count); a step of 0 leaves the channel as is. The
-    error is uniform on ±step/2: standard deviation step/√12. The steps are
-    checked and prepared once, so a call costs three numpy operations."""
-
-    def __init__(self, step):
-        step = np.asarray(step, dtype=float)
-        if step.ndim != 1 or not np.all(np.isfinite(step)) or np.any(step < 0.0):
-            raise ValueError(f"quantization steps must be a 1-D array of finite values >= 0, got {step!r}")
-        self._quantized = step > 0.0
-        self._step = np.where(self._quantized, step, 1.0)  # 1.0 where unused: no division by 0
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        return np.where(self._quantized, np.round(x / self._step) * self._step, x)
+@kernel
+def encoder_reading(x, rows, noise, step, out):
+    """What the encoders read: ``out[i]`` = x[rows[i]] + noise[i], rounded
+    to the nearest multiple of ``step[i]`` (half to even: an absolute
+    encoder's count) where ``step[i]`` > 0, as is where it is 0. The
+    rounding's error is uniform on ±step/2: standard deviation step/√12."""
+    for i in range(rows.shape[0]):
+        y = x[rows[i]] + noise[i]
+        h = step[i]
+        out[i] = np.rint(y / h) * h if h > 0.0 else y
 
 
-def quantize(x: np.ndarray, step: np.ndarray) -> np.ndarray:
-    """``x`` through a :class:`Quantizer` of ``step``."""
-    return Quantizer(step)(x)
+def warm_up() -> None:
+    """Compile (or load) this module's kernels, for the argument types the
+    encoders pass (a read-only noise sample)."""
+    noise = np.zeros(2)
+    noise.flags.writeable = False
+    encoder_reading(np.zeros(3), np.array([0, 2], dtype=np.int64), noise, np.array([0.1, 0.0]), np.empty(2))
 
 
 def _skew(p: np.ndarray) -> np.ndarray:
@@ -355,10 +352,11 @@ class EncoderReadout(LeafSystem):
     """Joint encoders with white noise and quantization, in one callback.
 
     Input ``plant_state`` (the plant's [q; v]). Output ``measured_state``
-    (2n): [quantize(q_J + noise, step); v_J + noise], with q_J and v_J the
+    (2n): :func:`encoder_reading` of [q_J; v_J], with q_J and v_J the
     entries ``q_rows`` and ``v_rows`` of the input, sample ⌊t/h⌋ of a
     :class:`GaussianSequence` of standard deviations ``std`` (2n: positions
-    then velocities) and the per-joint quantization ``step`` (n; 0 for none).
+    then velocities) and the per-joint quantization ``step`` of the
+    positions (n; 0 for none).
     One port for both halves: every call from C++ into Python costs
     microseconds, and a Demultiplexer (C++) splits them for the readers.
     """
@@ -369,11 +367,10 @@ class EncoderReadout(LeafSystem):
         self._rows = np.concatenate([np.asarray(q_rows, dtype=np.int64), np.asarray(v_rows, dtype=np.int64)])
         n = self._noise.size // 2
         step = np.asarray(step, dtype=float)
-        if (self._noise.size != 2 * n or step.shape != (n,) or np.any(step < 0.0)
+        if (self._noise.size != 2 * n or step.shape != (n,) or not np.all(np.isfinite(step)) or np.any(step < 0.0)
                 or self._rows.shape != (2 * n,) or np.any(self._rows < 0) or np.any(self._rows >= num_states)):
-            raise ValueError("EncoderReadout needs 2n standard deviations, n steps >= 0 and 2n state rows")
-        self._quantize = Quantizer(step)
-        self._n = n
+            raise ValueError("EncoderReadout needs 2n standard deviations, n finite steps >= 0 and 2n state rows")
+        self._step = np.concatenate([step, np.zeros(n)])  # the velocities are not quantized
         self._period = _check_period(period_s)
         self._x = self.DeclareVectorInputPort("plant_state", num_states)
         self.DeclareVectorOutputPort(
@@ -381,8 +378,9 @@ class EncoderReadout(LeafSystem):
         )
 
     def _calc(self, context, output):
-        y = self._x.Eval(context)[self._rows] + self._noise.sample(_tick(context.get_time(), self._period))
-        y[: self._n] = self._quantize(y[: self._n])
+        y = np.empty(self._rows.size)
+        encoder_reading(self._x.Eval(context), self._rows, self._noise.sample(_tick(context.get_time(), self._period)),
+                        self._step, y)
         output.SetFromVector(y)
 
 

@@ -87,6 +87,7 @@ KERNEL_MODULES = (
     "handwalk.walking.tridiagonal",
     "handwalk.walking.zmp",
     "handwalk.walking.foot_zmp",
+    "handwalk.systems.sensors",
     "handwalk.systems.compensator",
     "handwalk.systems.estimator",
 )

@@ -6,8 +6,10 @@ torso) and the running-mean tare of a force sensor.
 The low-pass's step and gain and the tracker's step are compiled kernels
 (:func:`low_pass_kernel`, :func:`low_pass_gain_kernel`,
 :func:`alpha_beta_kernel`), which the compiled 1 kHz ticks call, each behind
-a Python adapter on floats; the tare is a plain function on floats. The
-systems that call them at 1 kHz keep their state in the Context.
+a Python adapter on floats; so are the tare's running mean and the feet's
+tare (:func:`tare_accumulate`, :func:`learn_foot_tares`), in place on the
+arrays of the state. The systems that call them at 1 kHz keep their state in
+the Context.
 
 First-order low-pass
 --------------------
@@ -59,6 +61,7 @@ import math
 import numpy as np
 
 from handwalk.util.jit import kernel
+from handwalk.walking.foot_zmp import plate_wrench_S
 
 
 def low_pass_gain(time_constant_s: float, dt: float) -> float:
@@ -146,12 +149,48 @@ def warm_up() -> None:
     """Compile (or load) this module's kernels."""
     alpha_beta_step((0.0,), (0.0,), (0.0,), 0.001, 0.5, 0.1)
     low_pass_step((0.0,), (1.0,), low_pass_gain(0.004, 0.001))
+    tare_accumulate(np.zeros(6), 0.0, np.zeros(6), np.zeros(6))
+    learn_foot_tares(np.zeros(24), np.zeros(24), np.ones((2, 5)), np.array([12, 18]), 0.0, 20.0, 0.05,
+                     np.zeros(24), np.zeros(12), np.zeros(2), np.full(2, math.inf))
 
 
-def tare_accumulate(total, count: float, residual) -> tuple[tuple[float, ...], float, tuple[float, ...]]:
+@kernel
+def tare_accumulate(total, count, residual, mean):
     """Adds one sample of ``residual`` (reading minus the expected reading,
-    per channel) to the running sum ``total`` of ``count`` samples. Returns
-    the new sum, the new count and the tare (the mean: the bias estimate)."""
-    total = tuple(t + r for t, r in zip(total, residual))
+    per channel) to the running sum ``total`` of ``count`` samples, in
+    place, and writes the tare (the mean: the bias estimate) into ``mean``.
+    Returns the new count."""
     count = count + 1.0
-    return total, count, tuple(t / count for t in total)
+    for i in range(total.shape[0]):
+        total[i] = total[i] + residual[i]
+        mean[i] = total[i] / count
+    return count
+
+
+@kernel
+def learn_foot_tares(raw, poses, geometry, rows, t, unloaded_n, settle_s, tare, sums, counts, since):
+    """One tick of the feet's tare (:class:`~handwalk.systems.measurement_filters.MeasuredZmp`),
+    in place on its state.
+
+    For foot k, whose reading is ``raw[rows[k]:rows[k] + 6]`` ([τ; f] in S;
+    N·m, N) on the sole of believed pose ``poses[12k:12k + 12]`` (R_WF
+    row-major, then p_WF): the residual is the reading less what its plate
+    alone reads (:func:`~handwalk.walking.foot_zmp.plate_wrench_S`). While
+    the residual's normal force stays within ``unloaded_n`` (N) of the
+    current tare, ``since[k]`` holds when that began (s; inf while loaded);
+    once it has held ``settle_s`` (s) at time ``t``, the residual joins the
+    running mean ``sums[6k:6k + 6]`` / ``counts[k]``, which is the tare
+    ``tare[rows[k]:rows[k] + 6]``."""
+    residual = np.empty(6)
+    for k in range(rows.shape[0]):
+        row = rows[k]
+        expected = plate_wrench_S(geometry, k, poses[12 * k + 6], poses[12 * k + 7], poses[12 * k + 8])
+        for i in range(6):
+            residual[i] = raw[row + i] - expected[i]
+        if abs(residual[5] - tare[row + 5]) >= unloaded_n:
+            since[k] = math.inf
+            continue
+        if since[k] == math.inf:
+            since[k] = t
+        if t - since[k] >= settle_s:
+            counts[k] = tare_accumulate(sums[6 * k : 6 * k + 6], counts[k], residual, tare[row : row + 6])
