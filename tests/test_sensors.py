@@ -446,6 +446,33 @@ def test_encoders_quantize_to_their_counts_and_the_grippers_are_not_quantized():
         assert np.all(np.abs(grip - np.round(grip)) > 1e-6) and np.all(np.abs(q - q_true)[~revolute] < 5 * 2e-4)
 
 
+@pytest.mark.parametrize("noise", [
+    None,
+    SensorNoise(encoder_rad=2e-4, encoder_rad_s=1e-2),
+    SensorNoise(encoder_rad=2e-4, encoder_counts_per_rev=2**12),
+], ids=["exact", "noisy", "quantized"])
+def test_the_encoder_model_replays_the_readings_of_the_port(noise):
+    """The metrics read the encoders after the run by replaying
+    ``Sensors.encoder_model`` on the logged state. Over 30 ticks of a
+    simulated robot, with perturbed joints so that every tick differs, the
+    replay of each (t, [q; v]) equals to the bit what ``joint_positions``
+    read at that instant."""
+    _, context, robot, sensors = _standing(noise, seed=5)
+    plant = robot.plant
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    rng = np.random.default_rng(12)
+    times, states, read = [], [], []
+    for k in range(30):
+        context.SetTime(k * sensors.period)
+        x = plant.GetPositionsAndVelocities(plant_context)
+        x[robot.index.q_joint] += rng.normal(0.0, 0.01, len(robot.index.q_joint))
+        plant.SetPositionsAndVelocities(plant_context, x)
+        times.append(context.get_time())
+        states.append(plant.get_state_output_port().Eval(plant_context).copy())
+        read.append(_read(sensors.joint_positions, context))
+    np.testing.assert_array_equal(sensors.encoder_model.joint_positions_at(times, np.array(states)), np.array(read))
+
+
 def test_force_torque_offsets_are_constant_seeded_and_of_the_configured_size():
     """Each F/T channel's offset is one seeded draw: the same for the same
     seed, different for another, constant over time (the readings of a

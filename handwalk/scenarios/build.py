@@ -258,7 +258,10 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
         builder.Connect(mux.get_output_port(), plant.get_applied_spatial_force_input_port())
 
     # Ground truth goes to the loggers only. (No logger reads a port that
-    # depends on a controller's state: it would be computed twice a tick.)
+    # depends on a controller's state, nor the encoders, whose readings
+    # depend on the time: either would be computed twice a tick. The
+    # encoders' readings are replayed from the logged state after the run,
+    # Sensors.encoder_model.)
     monitor = builder.AddSystem(ContactMonitor(plant, robot.model))
     builder.Connect(plant.get_contact_results_output_port(), monitor.GetInputPort("contact_results"))
     logs = {
@@ -268,7 +271,6 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
         "hand_command": LogVectorOutput(hand_command, builder, LOG_PERIOD_S),
         "hand_command_raw": LogVectorOutput(hand_source.GetOutputPort("desired_hand_poses"), builder, LOG_PERIOD_S),
         "torso_estimate": LogVectorOutput(estimator.GetOutputPort("torso_pose"), builder, LOG_PERIOD_S),
-        "encoders": LogVectorOutput(sensors.joint_positions, builder, LOG_PERIOD_S),
         "support": LogVectorOutput(estimator.GetOutputPort("support"), builder, LOG_PERIOD_S),
         "contact": LogVectorOutput(monitor.get_output_port(), builder, MONITOR_PERIOD_S),
         "torso_offset": LogVectorOutput(compensator.GetOutputPort("torso_offset"), builder, LOG_PERIOD_S),

@@ -42,10 +42,8 @@ def plot_camera_views(built, context, path: Path) -> Path:
     tracker = built.systems["stereo_tracker"]
     cameras = [diagram.GetSubsystemByName(name) for name in ("left_camera", "right_camera")]
     state = built.logs["state"].FindLog(context)
-    encoders = built.logs["encoders"].FindLog(context)
     phase = built.logs["reach_phase"].FindLog(context)
     t_state, x = state.sample_times(), state.data().T
-    t_enc, q_enc = encoders.sample_times(), encoders.data().T
     scratch = context.Clone()
     pctx = plant.GetMyMutableContextFromRoot(scratch)
     times = view_times(phase.sample_times(), phase.data()[0], float(t_state[-1]))
@@ -55,7 +53,8 @@ def plot_camera_views(built, context, path: Path) -> Path:
         plant.SetPositions(pctx, x[i, :plant.num_positions()])
         images = [np.asarray(c.color_image_output_port().Eval(c.GetMyContextFromRoot(scratch)).data)[..., :3]
                   for c in cameras]
-        hand, target, _ = tracker.perceive(images[0], images[1], q_enc[int(np.argmin(np.abs(t_enc - t)))])
+        q_enc = built.systems["sensors"].encoder_model.joint_positions_at(t_state[i : i + 1], x[i : i + 1])[0]
+        hand, target, _ = tracker.perceive(images[0], images[1], q_enc)
         for col, image in enumerate(images):
             ax = axes[row][col]
             ax.imshow(image)

@@ -125,7 +125,7 @@ def collect_series(built: BuiltScenario, context) -> dict:
     joints = q[:, idx.q_joint]
     _, hand_cmd = _log(built, context, "hand_command")
     _, torso_est = _log(built, context, "torso_estimate")
-    _, enc = _log(built, context, "encoders")
+    enc = built.systems["sensors"].encoder_model.joint_positions_at(t, state)
     t_c, contact = _log(built, context, "contact")
     t_r, reference = _log(built, context, "reference")
     # The contact log is sampled at every plant step, on the state log's grid.

@@ -348,40 +348,78 @@ def measured_zmp(
 # ---------------------------------------------------------------------------
 
 
+class EncoderModel:
+    """What the joint encoders read, as a pure function of the time and the
+    plant's state: [q_J; v_J] (the entries ``q_rows`` and ``v_rows`` of the
+    plant's [q; v]) through :func:`encoder_reading`, with sample ⌊t/h⌋ of a
+    :class:`GaussianSequence` of standard deviations ``std`` (2n: positions
+    then velocities; None: no noise) and the per-joint quantization ``step``
+    of the positions (n; 0 for none).
+
+    :class:`EncoderReadout` reads the simulation through it, and
+    :meth:`joint_positions_at` replays it on a logged state after the run:
+    the same readings, without a logger that would make the readout compute
+    twice a tick (a 1 kHz logger publishes at a time after the controllers'
+    update, and the readings depend on the time).
+    """
+
+    def __init__(self, num_states: int, q_rows, v_rows, std, step, seed: int, stream: int, period_s: float):
+        self._rows = np.concatenate([np.asarray(q_rows, dtype=np.int64), np.asarray(v_rows, dtype=np.int64)])
+        n = self._rows.size // 2
+        step = np.asarray(step, dtype=float)
+        self._noise = None if std is None else GaussianSequence(std, seed, stream)
+        if (self._rows.shape != (2 * n,) or np.any(self._rows < 0) or np.any(self._rows >= num_states)
+                or step.shape != (n,) or not np.all(np.isfinite(step)) or np.any(step < 0.0)
+                or (self._noise is not None and self._noise.size != 2 * n)):
+            raise ValueError("an encoder model needs 2n state rows, n finite steps >= 0 and 2n standard deviations")
+        self._n = n
+        self._num_states = int(num_states)
+        self._step = np.concatenate([step, np.zeros(n)])  # the velocities are not quantized
+        self._zeros = np.zeros(2 * n)
+        self._zeros.flags.writeable = False  # the noise samples' array type
+        self._period = _check_period(period_s)
+
+    @property
+    def num_states(self) -> int:
+        return self._num_states
+
+    @property
+    def num_joints(self) -> int:
+        return self._n
+
+    def reading(self, time_s: float, x: np.ndarray) -> np.ndarray:
+        """[q; v] as read at ``time_s`` (s) of the plant state ``x``."""
+        noise = self._zeros if self._noise is None else self._noise.sample(_tick(time_s, self._period))
+        y = np.empty(self._rows.size)
+        encoder_reading(c_array(x), self._rows, noise, self._step, y)
+        return y
+
+    def joint_positions_at(self, times, states) -> np.ndarray:
+        """The joint positions (N, n) read at each of the N logged
+        ``times`` (s) of the plant states ``states`` (N, num_states)."""
+        return np.array([self.reading(t, x)[: self._n] for t, x in zip(times, states)]).reshape(-1, self._n)
+
+
 class EncoderReadout(LeafSystem):
     """Joint encoders with white noise and quantization, in one callback.
 
     Input ``plant_state`` (the plant's [q; v]). Output ``measured_state``
-    (2n): :func:`encoder_reading` of [q_J; v_J], with q_J and v_J the
-    entries ``q_rows`` and ``v_rows`` of the input, sample ⌊t/h⌋ of a
-    :class:`GaussianSequence` of standard deviations ``std`` (2n: positions
-    then velocities) and the per-joint quantization ``step`` of the
-    positions (n; 0 for none).
-    One port for both halves: every call from C++ into Python costs
-    microseconds, and a Demultiplexer (C++) splits them for the readers.
+    (2n): the :class:`EncoderModel`'s reading now. One port for both
+    halves: every call from C++ into Python costs microseconds, and a
+    Demultiplexer (C++) splits them for the readers.
     """
 
-    def __init__(self, num_states: int, q_rows, v_rows, std, step, seed: int, stream: int, period_s: float):
+    def __init__(self, model: EncoderModel):
         super().__init__()
-        self._noise = GaussianSequence(std, seed, stream)
-        self._rows = np.concatenate([np.asarray(q_rows, dtype=np.int64), np.asarray(v_rows, dtype=np.int64)])
-        n = self._noise.size // 2
-        step = np.asarray(step, dtype=float)
-        if (self._noise.size != 2 * n or step.shape != (n,) or not np.all(np.isfinite(step)) or np.any(step < 0.0)
-                or self._rows.shape != (2 * n,) or np.any(self._rows < 0) or np.any(self._rows >= num_states)):
-            raise ValueError("EncoderReadout needs 2n standard deviations, n finite steps >= 0 and 2n state rows")
-        self._step = np.concatenate([step, np.zeros(n)])  # the velocities are not quantized
-        self._period = _check_period(period_s)
-        self._x = self.DeclareVectorInputPort("plant_state", num_states)
+        self._model = model
+        self._x = self.DeclareVectorInputPort("plant_state", model.num_states)
         self.DeclareVectorOutputPort(
-            "measured_state", 2 * n, self._calc, prerequisites_of_calc={self.time_ticket(), self._x.ticket()}
+            "measured_state", 2 * model.num_joints, self._calc,
+            prerequisites_of_calc={self.time_ticket(), self._x.ticket()},
         )
 
     def _calc(self, context, output):
-        y = np.empty(self._rows.size)
-        encoder_reading(self._x.Eval(context), self._rows, self._noise.sample(_tick(context.get_time(), self._period)),
-                        self._step, y)
-        output.SetFromVector(y)
+        output.SetFromVector(self._model.reading(context.get_time(), self._x.Eval(context)))
 
 
 class ImuNoise(LeafSystem):
@@ -646,22 +684,33 @@ def _with_noise(builder: DiagramBuilder, clean: OutputPort, noise: OutputPort | 
     return adder.get_output_port()
 
 
-def make_encoders(robot: SimulatedRobot, noise: SensorNoise, seed: int) -> Diagram:
-    """Diagram: input ``plant_state`` [q; v]; outputs ``position`` and
-    ``velocity`` (30 each, actuator order; rad, rad/s; m, m/s for grippers)."""
+def encoder_model(robot: SimulatedRobot, noise: SensorNoise, seed: int) -> EncoderModel:
+    """The :class:`EncoderModel` of ``robot``'s 30 actuated joints with
+    ``noise`` (no noise model when it has none)."""
     plant, index = robot.plant, robot.index
     nq, nx = plant.num_positions(), plant.num_multibody_states()
-    builder = DiagramBuilder()
     n = len(index.q_joint)
     step = np.array([
         noise.encoder_step_rad if spec.JOINT_BY_NAME[name].kind == "revolute" else 0.0
         for name in spec.ACTUATED_JOINTS
     ])
+    noisy = noise.encoder_rad > 0.0 or noise.encoder_rad_s > 0.0
+    std = [noise.encoder_rad] * n + [noise.encoder_rad_s] * n if noisy else None
+    return EncoderModel(nx, index.q_joint, nq + index.v_joint, std, step, seed, _STREAM_ENCODERS, plant.time_step())
+
+
+def make_encoders(robot: SimulatedRobot, noise: SensorNoise, seed: int) -> Diagram:
+    """Diagram: input ``plant_state`` [q; v]; outputs ``position`` and
+    ``velocity`` (30 each, actuator order; rad, rad/s; m, m/s for grippers),
+    the readings of :func:`encoder_model` (a C++ selection when they are
+    exact)."""
+    plant, index = robot.plant, robot.index
+    nq, nx = plant.num_positions(), plant.num_multibody_states()
+    builder = DiagramBuilder()
+    n = len(index.q_joint)
     rows = np.concatenate([index.q_joint, nq + index.v_joint])
-    if noise.encoder_rad > 0.0 or noise.encoder_rad_s > 0.0 or np.any(step > 0.0):
-        std = [noise.encoder_rad] * n + [noise.encoder_rad_s] * n
-        readout = builder.AddSystem(EncoderReadout(nx, index.q_joint, nq + index.v_joint, std, step, seed,
-                                                   _STREAM_ENCODERS, plant.time_step()))
+    if noise.encoder_rad > 0.0 or noise.encoder_rad_s > 0.0 or noise.encoder_step_rad > 0.0:
+        readout = builder.AddSystem(EncoderReadout(encoder_model(robot, noise, seed)))
         readout.set_name("encoder_readout")
     else:
         readout = builder.AddSystem(MatrixGain(_selector(rows, nx)))
@@ -737,6 +786,8 @@ class Sensors:
     docstring for frames, units and timing).
 
     period: sampling period (s), the plant's time step.
+    encoder_model: what the encoders read, as a function of (t, [q; v]):
+    :meth:`EncoderModel.joint_positions_at` replays it on a logged state.
     joint_positions, joint_velocities: (30,) actuator order.
     imu_orientation: (4,) quaternion w, x, y, z of R_WI.
     imu_angular_velocity: (3,) w_WI_I, rad/s.
@@ -754,6 +805,7 @@ class Sensors:
 
     period: float
     encoders: Diagram
+    encoder_model: EncoderModel
     imu: Diagram
     force_torque: ForceTorqueSensors
     joint_positions: OutputPort
@@ -849,6 +901,7 @@ def add_sensors(
     return Sensors(
         period=plant.time_step(),
         encoders=encoders,
+        encoder_model=encoder_model(robot, noise, seed),
         imu=imu,
         force_torque=ft,
         joint_positions=encoders.GetOutputPort("position"),
