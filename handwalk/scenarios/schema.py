@@ -120,7 +120,10 @@ class StabilizerConfig(gain_keys(StabilizerGains, "gains")):
     enabled: switch it on or off (the slow compliance stays as it is).
     step_adjustment: with it, move the next footprint by the capture-point
         error (:mod:`handwalk.walking.step_adjustment`) when walking.
-    step_limits: the step adjustment's gains and limits.
+    step_limits: the step adjustment's gains and limits. They act only
+        where the step adjustment runs: on a footstep list (no
+        ``planner:``) with the feedback, the stabilizer and
+        ``step_adjustment`` on.
     """
 
     enabled: bool = True

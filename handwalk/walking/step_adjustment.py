@@ -47,7 +47,9 @@ class StepAdjustmentLimits:
     total_m: the largest accumulated shift of the walk from its footstep
         list, per axis (m).
     min_width_m: the least lateral distance between the two soles' centres
-        in the walking frame (m): the feet never cross or overlap.
+        in the walking frame (m): the feet never cross or overlap. A
+        footstep list narrower than this is widened to it at each step's
+        plan start, error or not.
     swing_speed_mps: the largest speed (m/s) that a move of the landing in
         the air adds to the swing foot; the move is a smoothstep over the
         swing time left, whose peak speed is 35/16 of its mean.
