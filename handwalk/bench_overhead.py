@@ -27,6 +27,13 @@ callback, so the breakdown is reported as it ran and as shares.
 
 The same turns give the compensator's tick (its own timer's median) over
 the plant's step (its wall time per 1 ms step alone).
+
+What the framework alone costs: the *Python-call floor* is the plant alone
+with as many trivial Python callbacks a tick as the scenario makes (the
+breakdown counts them), each passing a few numbers on, simulated in
+alternation with the plant alone. Its ratio is what that many calls from C++
+into Python cost whatever their arithmetic: the part of the scenario's ratio
+that fewer systems, not faster kernels, would remove.
 """
 
 from __future__ import annotations
@@ -37,6 +44,9 @@ import time
 from collections import defaultdict
 
 import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from handwalk.constants import CONTROL_PERIOD_S
 
 #: The LeafSystem methods that take a callback the simulator calls.
 DECLARES_WITH_CALLBACKS = (
@@ -59,6 +69,10 @@ DECLARES_WITH_CALLBACKS = (
 CHUNK_S = 0.1
 #: The remainder's name in the breakdown.
 CPP_REMAINDER = "plant step, C++ systems and framework (remainder)"
+#: Simulated seconds of each turn of the Python-call floor.
+FLOOR_HORIZON_S = 3.0
+#: Entries each trivial callback of the floor passes on.
+_RELAY_SIZE = 10
 
 
 class CallbackTimer:
@@ -134,10 +148,38 @@ def _has_cameras(scenario) -> bool:
     return scenario.reaching is not None
 
 
-def build_plant_alone(scenario, posture):
+class _Relay(LeafSystem):
+    """A trivial Python output: the first :data:`_RELAY_SIZE` entries of its input."""
+
+    def __init__(self, num_inputs: int):
+        super().__init__()
+        self._u = self.DeclareVectorInputPort("u", num_inputs)
+        self.DeclareVectorOutputPort("y", _RELAY_SIZE, self._calc)
+
+    def _calc(self, context, output):
+        output.SetFromVector(self._u.Eval(context)[:_RELAY_SIZE])
+
+
+class _Ticker(LeafSystem):
+    """A trivial 1 kHz Python update: it stores the first entries of its input."""
+
+    def __init__(self, num_inputs: int):
+        super().__init__()
+        self._u = self.DeclareVectorInputPort("u", num_inputs)
+        self._x = self.DeclareDiscreteState(_RELAY_SIZE)
+        self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
+
+    def _update(self, context, discrete_state):
+        discrete_state.get_mutable_value(self._x)[:] = self._u.Eval(context)[:_RELAY_SIZE]
+
+
+def build_plant_alone(scenario, posture, python_calls: int = 0):
     """The plant-alone Diagram of ``scenario``: its simulated robot, PD
     servos fed a constant desired state (``posture``'s joints, zero
-    velocity), nothing else. Returns the Diagram and the SimulatedRobot."""
+    velocity), nothing else. With ``python_calls`` > 0, the Python-call
+    floor's: also a chain of ``python_calls`` − 1 trivial Python outputs,
+    the first reading the plant's state, and a 1 kHz Python update at its
+    end that pulls them all. Returns the Diagram and the SimulatedRobot."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
@@ -150,8 +192,16 @@ def build_plant_alone(scenario, posture):
     hold = builder.AddSystem(ConstantVectorSource(np.concatenate([joints, np.zeros_like(joints)])))
     hold.set_name("initial_posture")
     builder.Connect(hold.get_output_port(), robot.plant.get_desired_state_input_port(robot.model))
+    if python_calls > 0:
+        upstream = robot.plant.get_state_output_port()
+        for _ in range(python_calls - 1):
+            relay = builder.AddSystem(_Relay(upstream.size()))
+            builder.Connect(upstream, relay.get_input_port())
+            upstream = relay.get_output_port()
+        ticker = builder.AddSystem(_Ticker(upstream.size()))
+        builder.Connect(upstream, ticker.get_input_port())
     diagram = builder.Build()
-    diagram.set_name(f"{scenario.name}_plant_alone")
+    diagram.set_name(f"{scenario.name}_plant_alone" if python_calls == 0 else f"{scenario.name}_python_floor")
     return diagram, robot
 
 
@@ -189,6 +239,23 @@ def _simulate(diagram, initialize, horizon_s: float):
     return time.perf_counter() - start, simulator.get_context()
 
 
+def _alternate(simulators: dict, horizon_s: float, chunk_s: float) -> tuple[dict, dict]:
+    """Advances each of ``simulators`` (name -> Simulator) to ``horizon_s``
+    in turns of ``chunk_s`` simulated seconds; returns the wall and this
+    thread's CPU seconds each took (dicts by name)."""
+    walls = dict.fromkeys(simulators, 0.0)
+    cpus = dict.fromkeys(simulators, 0.0)
+    t = 0.0
+    while t < horizon_s - 1e-9:
+        t = min(horizon_s, t + chunk_s)
+        for key, simulator in simulators.items():
+            start, cpu_start = time.perf_counter(), time.thread_time()
+            simulator.AdvanceTo(t)
+            walls[key] += time.perf_counter() - start
+            cpus[key] += time.thread_time() - cpu_start
+    return walls, cpus
+
+
 def plant_alone_and_scenario(scenario, posture, horizon_s: float, chunk_s: float = CHUNK_S) -> dict:
     """One turn: the plant alone and the whole scenario (no recording)
     simulated to ``horizon_s`` in alternation, ``chunk_s`` simulated seconds
@@ -202,20 +269,31 @@ def plant_alone_and_scenario(scenario, posture, horizon_s: float, chunk_s: float
     plant = _simulator(diagram, lambda c: set_plant_alone_initial_conditions(scenario, robot, posture, c))
     built = build_scenario(scenario)
     full = _simulator(built.diagram, lambda c: set_initial_conditions(built, c))
-    walls = {"plant": 0.0, "scenario": 0.0}
-    cpus = {"plant": 0.0, "scenario": 0.0}
-    t = 0.0
-    while t < horizon_s - 1e-9:
-        t = min(horizon_s, t + chunk_s)
-        for key, simulator in (("plant", plant), ("scenario", full)):
-            start, cpu_start = time.perf_counter(), time.thread_time()
-            simulator.AdvanceTo(t)
-            walls[key] += time.perf_counter() - start
-            cpus[key] += time.thread_time() - cpu_start
+    walls, cpus = _alternate({"plant": plant, "scenario": full}, horizon_s, chunk_s)
     histogram = built.timers["compensator"].counts
     return {"plant_s_per_s": walls["plant"] / horizon_s, "scenario_s_per_s": walls["scenario"] / horizon_s,
             "plant_cpu_s_per_s": cpus["plant"] / horizon_s, "scenario_cpu_s_per_s": cpus["scenario"] / horizon_s,
             "compensator_tick_us": M.tick_stats(histogram)["median"]}
+
+
+def python_call_floor(scenario, posture, python_calls: int, repeats: int, horizon_s: float = FLOOR_HORIZON_S,
+                      chunk_s: float = CHUNK_S) -> dict:
+    """The Python-call floor (module docstring) of ``python_calls`` >= 1
+    calls a tick: the median over ``repeats`` turns of its wall time per simulated
+    second over the plant alone's, the two in alternation."""
+    if python_calls < 1:
+        raise ValueError(f"python_calls must be at least 1, got {python_calls}")
+    ratios = []
+    for _ in range(repeats):
+        diagram, robot = build_plant_alone(scenario, posture)
+        plant = _simulator(diagram, lambda c: set_plant_alone_initial_conditions(scenario, robot, posture, c))
+        floor_diagram, floor_robot = build_plant_alone(scenario, posture, python_calls)
+        floor = _simulator(floor_diagram,
+                           lambda c: set_plant_alone_initial_conditions(scenario, floor_robot, posture, c))
+        walls, _ = _alternate({"plant": plant, "floor": floor}, horizon_s, chunk_s)
+        ratios.append(walls["floor"] / walls["plant"])
+    return {"python_calls_per_tick": python_calls, "horizon_s": horizon_s, "repeats": repeats,
+            "ratio": round(float(np.median(ratios)), 3)}
 
 
 def scenario_breakdown(scenario, horizon_s: float) -> dict:
@@ -267,7 +345,8 @@ def overhead_bench(repeats: int = 3, names=None, horizon_s: float | None = None,
     shipped one without cameras), over ``horizon_s`` simulated seconds
     (default: its whole duration), ``repeats`` turns each; with
     ``pattern``, also the pattern bench's ratio (its files in a scratch
-    folder); with ``breakdown``, where each scenario's time goes."""
+    folder); with ``breakdown``, where each scenario's time goes and its
+    Python-call floor."""
     import os
     import tempfile
 
@@ -314,6 +393,8 @@ def overhead_bench(repeats: int = 3, names=None, horizon_s: float | None = None,
             # runs: an estimate).
             b["remainder_less_plant_alone_s_per_s"] = round(b["systems"][CPP_REMAINDER]["s_per_s"] - plant_med, 4)
             out[name]["breakdown"] = b
+            calls = sum(row.get("calls_per_s", 0.0) for row in b["systems"].values()) * CONTROL_PERIOD_S
+            out[name]["python_call_floor"] = python_call_floor(scenario, posture, max(1, round(calls)), repeats)
     if pattern:
         with tempfile.TemporaryDirectory(prefix="handwalk-bench-pattern-") as scratch:
             out["pattern_over_zmp_planner"] = pattern_over_zmp_planner(scratch)
@@ -357,6 +438,12 @@ def overhead_report(overhead: dict) -> str:
             for label, row in b["systems"].items():
                 calls = f"  {row['calls_per_s']:7.0f} calls/s" if "calls_per_s" in row else ""
                 lines.append(f"    {label:<{width}}  {row['s_per_s']:7.4f} s/s  {100 * row['share']:5.1f} %{calls}")
+            f = r.get("python_call_floor")
+            if f:
+                lines.append(
+                    f"  the plant alone with {f['python_calls_per_tick']} trivial Python calls a tick "
+                    f"(the scenario's count): ratio {f['ratio']:.2f}"
+                )
             if "remainder_less_plant_alone_s_per_s" in b:
                 lines.append(
                     f"    (the remainder less the plant alone: {b['remainder_less_plant_alone_s_per_s']:.4f} s/s "

@@ -105,6 +105,28 @@ def test_timed_callbacks_wraps_what_is_declared_inside_and_restores_leaf_system(
     assert timer.calls == {timed: 1}
 
 
+@pytest.mark.parametrize("calls", [1, 7])
+def test_the_python_call_floor_adds_that_many_calls_a_tick_and_nothing_else(calls):
+    """The floor's Diagram makes exactly ``calls`` Python callbacks a tick
+    (counted by the breakdown's timer over 0.2 s), and its plant moves as
+    the plant alone's does, to the bit: the calls pass numbers on and act
+    on nothing."""
+    scenario = load_scenario(diagrams_dir() / "stand.yaml")
+    posture = initial_posture_of(scenario)
+    timer = CallbackTimer()
+    with timed_callbacks(timer):
+        floor, floor_robot = build_plant_alone(scenario, posture, python_calls=calls)
+    timer.reset()
+    _, floor_context = _simulate(
+        floor, lambda c: set_plant_alone_initial_conditions(scenario, floor_robot, posture, c), 0.2)
+    assert sum(timer.calls.values()) == calls * 200  # the ticks at 0, 1, ..., 199 ms (200 ms starts the next step)
+    alone, robot = build_plant_alone(scenario, posture)
+    _, context = _simulate(alone, lambda c: set_plant_alone_initial_conditions(scenario, robot, posture, c), 0.2)
+    np.testing.assert_array_equal(
+        floor_robot.plant.GetPositionsAndVelocities(floor_robot.plant.GetMyContextFromRoot(floor_context)),
+        robot.plant.GetPositionsAndVelocities(robot.plant.GetMyContextFromRoot(context)))
+
+
 def test_every_shipped_scenario_without_cameras_is_benched():
     """Every shipped scenario but the two reaching ones, whose visual servo
     renders the head cameras."""
@@ -126,6 +148,7 @@ def test_the_report_states_each_ratio_its_two_times_and_every_part_of_the_breakd
             "runs": [{"load_average_1min": 1.5}, {"load_average_1min": 2.5}],
             "breakdown": {"instrumented_s_per_s": 1.5, "python_share": 0.23, "systems": systems,
                           "remainder_less_plant_alone_s_per_s": 0.6068},
+            "python_call_floor": {"python_calls_per_tick": 17, "horizon_s": 3.0, "repeats": 3, "ratio": 1.234},
         },
         "pattern_over_zmp_planner": {"fast_method_ms_per_step": 40.0, "drake_zmp_planner_ms_per_step": 7.5,
                                      "ratio": 5.33, "fast_method_zmp_error_mm_max": 0.99},
@@ -138,4 +161,5 @@ def test_the_report_states_each_ratio_its_two_times_and_every_part_of_the_breakd
     for label, row in systems.items():
         line = next(line for line in text.splitlines() if line.strip().startswith(label))
         assert f"{row['s_per_s']:.4f} s/s" in line and f"{100 * row['share']:.1f} %" in line
+    assert "with 17 trivial Python calls a tick (the scenario's count): ratio 1.23" in text
     assert "5.3x (target <= 3x)" in text
