@@ -50,7 +50,10 @@ Cost
 ----
 Every call from C++ into Python has a fixed cost in a running Diagram, so
 the Python sensors make one a reading: the encoders' noise and
-quantization compute [q; v] in one port, which a C++ Demultiplexer splits;
+quantization compute [q; v] in one port, which a C++ Demultiplexer splits,
+and no logger reads it (a logger publishes at a later time than the
+controllers read, so the time-dependent reading would be computed twice a
+tick; the metrics replay :class:`EncoderModel` on the logged state);
 the IMU's noise is one port (:data:`IMU_NOISE_SIZES`) added to the C++
 Gyroscope's and Accelerometer's readings; the F/T compute the stacked
 ``wrenches`` port once per tick (the single-sensor ports slice its cached
