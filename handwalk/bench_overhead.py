@@ -108,10 +108,15 @@ class CallbackTimer:
 @contextlib.contextmanager
 def timed_callbacks(timer: CallbackTimer):
     """While open, every Python LeafSystem built declares its callbacks
-    wrapped by ``timer`` (keyed by the system)."""
+    wrapped by ``timer`` (keyed by the system): those of its ports and
+    events, and the calcs of its Python cache entries
+    (:func:`handwalk.systems.cache_entry.declare_python_cache_entry`)."""
     from pydrake.systems.framework import LeafSystem
 
+    from handwalk.systems import cache_entry
+
     originals = {name: getattr(LeafSystem, name) for name in DECLARES_WITH_CALLBACKS if hasattr(LeafSystem, name)}
+    declare_cache = cache_entry.declare_python_cache_entry
 
     def patched(original):
         def declare(self, *args, **kwargs):
@@ -121,13 +126,18 @@ def timed_callbacks(timer: CallbackTimer):
 
         return declare
 
+    def timed_cache(system, description, calc, prerequisites):
+        return declare_cache(system, description, timer.wrap(system, calc), prerequisites)
+
     for name, original in originals.items():
         setattr(LeafSystem, name, patched(original))
+    cache_entry.declare_python_cache_entry = timed_cache
     try:
         yield timer
     finally:
         for name, original in originals.items():
             setattr(LeafSystem, name, original)
+        cache_entry.declare_python_cache_entry = declare_cache
 
 
 def _is_callback(value) -> bool:
@@ -438,16 +448,17 @@ def overhead_report(overhead: dict) -> str:
             for label, row in b["systems"].items():
                 calls = f"  {row['calls_per_s']:7.0f} calls/s" if "calls_per_s" in row else ""
                 lines.append(f"    {label:<{width}}  {row['s_per_s']:7.4f} s/s  {100 * row['share']:5.1f} %{calls}")
-            f = r.get("python_call_floor")
-            if f:
-                lines.append(
-                    f"  the plant alone with {f['python_calls_per_tick']} trivial Python calls a tick "
-                    f"(the scenario's count): ratio {f['ratio']:.2f}"
-                )
             if "remainder_less_plant_alone_s_per_s" in b:
                 lines.append(
                     f"    (the remainder less the plant alone: {b['remainder_less_plant_alone_s_per_s']:.4f} s/s "
                     "for the C++ systems, loggers and framework; two runs, an estimate)"
+                )
+            f = r.get("python_call_floor")
+            if f:
+                lines.append(
+                    f"  the plant alone with {f['python_calls_per_tick']} trivial Python calls a tick "
+                    f"(the scenario's count): ratio {f['ratio']:.2f} (median of {f['repeats']} turns over "
+                    f"{f['horizon_s']:g} s)"
                 )
     p = overhead.get("pattern_over_zmp_planner")
     if p:

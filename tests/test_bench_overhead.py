@@ -127,6 +127,31 @@ def test_the_python_call_floor_adds_that_many_calls_a_tick_and_nothing_else(call
         robot.plant.GetPositionsAndVelocities(robot.plant.GetMyContextFromRoot(context)))
 
 
+def test_the_timer_counts_cache_entry_calcs_and_the_measured_zmp_reads_once_a_tick():
+    """A Python cache entry's calc counts as a call (the Python-call floor's
+    count comes from these counts): the measured ZMP, with both outputs the
+    controllers read and its update, makes four calls a tick, its reading
+    computed once for all three readers (six if each computed its own)."""
+    from handwalk.systems.measurement_filters import MeasuredZmp
+
+    timer = CallbackTimer()
+    with timed_callbacks(timer):
+        zmp = MeasuredZmp(0.004)
+    context = zmp.CreateDefaultContext()
+    pose = np.concatenate([np.eye(3).ravel(), [0.0, 0.1, 0.0]])
+    zmp.GetInputPort("sole_poses").FixValue(context, np.concatenate([pose, pose]))
+    wrenches = np.zeros(24)
+    wrenches[[17, 23]] = 300.0  # both feet loaded
+    zmp.GetInputPort("wrenches").FixValue(context, wrenches)
+    ticks = 10
+    for k in range(ticks):
+        context.SetTime(k * 1e-3)
+        zmp.GetOutputPort("foot_normal_forces").Eval(context)
+        zmp.GetOutputPort("p_WZ_xy").Eval(context)
+        context.SetDiscreteState(zmp.EvalUniquePeriodicDiscreteUpdate(context))
+    assert timer.calls[zmp] == 4 * ticks
+
+
 def test_every_shipped_scenario_without_cameras_is_benched():
     """Every shipped scenario but the two reaching ones, whose visual servo
     renders the head cameras."""

@@ -446,11 +446,16 @@ def test_encoders_quantize_to_their_counts_and_the_grippers_are_not_quantized():
         assert np.all(np.abs(grip - np.round(grip)) > 1e-6) and np.all(np.abs(q - q_true)[~revolute] < 5 * 2e-4)
 
 
-@pytest.mark.parametrize("noise", [
+ENCODER_CASES = [
     None,
     SensorNoise(encoder_rad=2e-4, encoder_rad_s=1e-2),
+    SensorNoise(encoder_counts_per_rev=2**12),
     SensorNoise(encoder_rad=2e-4, encoder_counts_per_rev=2**12),
-], ids=["exact", "noisy", "quantized"])
+]
+ENCODER_CASE_IDS = ["exact", "noisy", "quantized", "noisy_and_quantized"]
+
+
+@pytest.mark.parametrize("noise", ENCODER_CASES, ids=ENCODER_CASE_IDS)
 def test_the_encoder_model_replays_the_readings_of_the_port(noise):
     """The metrics read the encoders after the run by replaying
     ``Sensors.encoder_model`` on the logged state. Over 30 ticks of a
@@ -471,6 +476,52 @@ def test_the_encoder_model_replays_the_readings_of_the_port(noise):
         states.append(plant.get_state_output_port().Eval(plant_context).copy())
         read.append(_read(sensors.joint_positions, context))
     np.testing.assert_array_equal(sensors.encoder_model.joint_positions_at(times, np.array(states)), np.array(read))
+
+
+@pytest.mark.parametrize("noise", ENCODER_CASES, ids=ENCODER_CASE_IDS)
+def test_the_encoder_replay_of_a_state_log_is_what_a_1khz_logger_of_the_encoders_logs(noise):
+    """What the metrics do after a run, against what the removed encoder
+    logger logged: a standing robot simulated for 60 ms with 1 kHz loggers
+    of the plant's state and of ``joint_positions``; the replay of the
+    state log has the encoder log's samples, to the bit."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.primitives import LogVectorOutput
+
+    builder = DiagramBuilder()
+    robot = add_simulated_robot(builder)
+    q_d = robot_model.nominal_joint_angles()
+    pd = builder.AddSystem(ConstantVectorSource(np.concatenate([q_d, np.zeros_like(q_d)])))
+    builder.Connect(pd.get_output_port(), robot.plant.get_desired_state_input_port(robot.model))
+    sensors = add_sensors(builder, robot, noise, seed=9, zmp_foot_input=None)
+    state_log = LogVectorOutput(robot.plant.get_state_output_port(), builder, sensors.period)
+    encoder_log = LogVectorOutput(sensors.joint_positions, builder, sensors.period)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    plant_context = robot.plant.GetMyMutableContextFromRoot(context)
+    robot.plant.SetPositions(plant_context, robot.index.positions(robot_model.nominal_torso_pose(), q_d))
+    simulator.AdvanceTo(0.06)
+    states = state_log.FindLog(context)
+    encoders = encoder_log.FindLog(context)
+    np.testing.assert_array_equal(states.sample_times(), encoders.sample_times())
+    assert states.sample_times().size == 61
+    replay = sensors.encoder_model.joint_positions_at(states.sample_times(), states.data().T)
+    np.testing.assert_array_equal(replay, encoders.data().T)
+
+
+def test_the_encoder_model_rejects_what_it_cannot_read():
+    """A state of the wrong size, logs of unequal lengths and unequal
+    position and velocity rows each raise, naming what they got."""
+    from handwalk.systems.sensors import EncoderModel
+
+    model = EncoderModel(4, [0, 1], [2, 3], None, [0.0, 0.0], 0, 1, 1e-3)
+    with pytest.raises(ValueError, match=r"state of 4 entries, got shape \(2,\)"):
+        model.reading(0.0, np.array([1.0, 2.0]))
+    with pytest.raises(ValueError, match=r"got shapes \(3,\) and \(2, 4\)"):
+        model.joint_positions_at([0.0, 0.001, 0.002], np.zeros((2, 4)))
+    with pytest.raises(ValueError, match="as many position rows as velocity rows, got 3 and 1"):
+        EncoderModel(4, [0, 1, 2], [3], None, [0.0, 0.0, 0.0], 0, 1, 1e-3)
+    np.testing.assert_array_equal(model.joint_positions_at([0.0], [[1.0, 2.0, 3.0, 4.0]]), [[1.0, 2.0]])
 
 
 def test_force_torque_offsets_are_constant_seeded_and_of_the_configured_size():

@@ -11,11 +11,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.common.value import Value
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.kinematics.rotations import is_rotation
+from handwalk.systems import cache_entry
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT
 from handwalk.walking import hand_filter as hf
 from handwalk.walking.gait import StepPlan, walking_frame
@@ -230,10 +230,9 @@ class HandCommandFilter(LeafSystem):
         self._input = self.DeclareVectorInputPort("raw_hand_poses", HAND_COMMAND_SIZE)
         # The tick's filter step is computed once, for both the output and
         # the update, which read it from the same Context.
-        self._tick = self.DeclareCacheEntry(
-            "the filter step: (new state or None, output)",
-            ValueProducer(allocate=lambda: Value[object](None), calc=self._calc_step),
-            prerequisites_of_calc={self.xd_ticket(), self._input.ticket()},
+        self._tick = cache_entry.declare_python_cache_entry(
+            self, "the filter step: (new state or None, output)", self._calc_step,
+            {self.xd_ticket(), self._input.ticket()},
         )
         self._output = self.DeclareVectorOutputPort(
             "desired_hand_poses", HAND_COMMAND_SIZE, self._calc_output,

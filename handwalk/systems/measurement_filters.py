@@ -5,8 +5,9 @@ in one system.
 The three are one LeafSystem, and its outputs and its update share one
 cache entry (:class:`ZmpReading`), because each call from C++ into Python
 has a fixed cost in a running Diagram whatever its arithmetic: the ZMP is
-computed once a tick, and the system makes three calls a tick (the two
-outputs the controllers read and the update). The math is compiled, in
+computed once a tick, and the system makes four calls a tick (the reading,
+the two outputs the controllers read, and the update). The math is
+compiled, in
 :mod:`handwalk.walking.filters` (tare, low-pass) and
 :mod:`handwalk.walking.foot_zmp` (the ZMP of the readings); the state
 (tares, sums, filter output) lives in the Context.
@@ -18,11 +19,11 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.common.value import Value
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.model import spec
+from handwalk.systems import cache_entry
 from handwalk.systems.sensors import (
     FOOT_ROWS,
     FT_SENSORS,
@@ -44,8 +45,10 @@ UNLOADED_SETTLE_S = 0.05
 @dataclasses.dataclass(frozen=True)
 class ZmpReading:
     """One tick's outputs of :class:`MeasuredZmp`: the low-passed p_WZ_xy
-    (2, m), p_WZ (3, m, world), each foot's normal force (2, N) and the
-    tared readings (24)."""
+    (2, m, world x and y), p_WZ (3, m, world), each foot's normal force
+    along its sole normal less the plate's weight (2, N; left, right) and
+    the tared readings (24: [τ; f] in each sensor frame S, N·m and N,
+    :data:`FT_SENSORS` order)."""
 
     p_WZ_xy: tuple
     p_WZ: np.ndarray
@@ -107,10 +110,9 @@ class MeasuredZmp(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
         # Every output and the update read one reading of this tick's inputs,
         # computed once (each call from C++ into Python costs microseconds).
-        self._reading = self.DeclareCacheEntry(
-            "the tick's ZMP reading",
-            ValueProducer(allocate=lambda: Value[object](None), calc=self._calc_reading),
-            prerequisites_of_calc={self._raw.ticket(), self._poses.ticket(), self.xd_ticket()},
+        self._reading = cache_entry.declare_python_cache_entry(
+            self, "the tick's ZMP reading", self._calc_reading,
+            {self._raw.ticket(), self._poses.ticket(), self.xd_ticket()},
         )
         for name, size, calc in (
             ("p_WZ_xy", 2, self._calc_filtered),
@@ -130,6 +132,9 @@ class MeasuredZmp(LeafSystem):
         return context.get_discrete_state(self._tare).get_value().copy()
 
     def _calc_reading(self, context, value):
+        # This tick's ZmpReading: the readings less the tare, their ZMP on
+        # the believed soles, and its low-pass from the state's last output
+        # (the first tick passes it through).
         tared = self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value()
         p_WZ, _, normals = zmp_of_stacked_readings(tared, self._poses.Eval(context).reshape(2, 12),
                                                    self._geometry, self._min_force)

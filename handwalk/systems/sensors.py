@@ -367,14 +367,20 @@ class EncoderModel:
     """
 
     def __init__(self, num_states: int, q_rows, v_rows, std, step, seed: int, stream: int, period_s: float):
-        self._rows = np.concatenate([np.asarray(q_rows, dtype=np.int64), np.asarray(v_rows, dtype=np.int64)])
-        n = self._rows.size // 2
+        q_rows, v_rows = np.asarray(q_rows, dtype=np.int64), np.asarray(v_rows, dtype=np.int64)
         step = np.asarray(step, dtype=float)
+        n = q_rows.size
+        self._rows = np.concatenate([q_rows, v_rows])
         self._noise = None if std is None else GaussianSequence(std, seed, stream)
-        if (self._rows.shape != (2 * n,) or np.any(self._rows < 0) or np.any(self._rows >= num_states)
-                or step.shape != (n,) or not np.all(np.isfinite(step)) or np.any(step < 0.0)
-                or (self._noise is not None and self._noise.size != 2 * n)):
-            raise ValueError("an encoder model needs 2n state rows, n finite steps >= 0 and 2n standard deviations")
+        if q_rows.shape != (n,) or v_rows.shape != (n,):
+            raise ValueError(f"an encoder model needs as many position rows as velocity rows, got {q_rows.size} "
+                             f"and {v_rows.size}")
+        if np.any(self._rows < 0) or np.any(self._rows >= num_states):
+            raise ValueError(f"an encoder model's state rows must be in [0, {num_states}), got {self._rows.tolist()}")
+        if step.shape != (n,) or not np.all(np.isfinite(step)) or np.any(step < 0.0):
+            raise ValueError(f"an encoder model needs {n} finite quantization steps >= 0, got {step.tolist()}")
+        if self._noise is not None and self._noise.size != 2 * n:
+            raise ValueError(f"an encoder model needs {2 * n} standard deviations, got {self._noise.size}")
         self._n = n
         self._num_states = int(num_states)
         self._step = np.concatenate([step, np.zeros(n)])  # the velocities are not quantized
@@ -390,16 +396,35 @@ class EncoderModel:
     def num_joints(self) -> int:
         return self._n
 
+    @property
+    def rows(self) -> np.ndarray:
+        """The entries of [q; v] read: positions, then velocities (2n)."""
+        return self._rows.copy()
+
+    @property
+    def exact(self) -> bool:
+        """Whether a reading is [q_J; v_J] itself: no noise, no quantization."""
+        return self._noise is None and not np.any(self._step > 0.0)
+
     def reading(self, time_s: float, x: np.ndarray) -> np.ndarray:
-        """[q; v] as read at ``time_s`` (s) of the plant state ``x``."""
+        """[q; v] (2n; rad and rad/s, m and m/s for the grippers) as read at
+        ``time_s`` (s) of the plant state ``x`` (num_states)."""
+        x = c_array(x)
+        if x.shape != (self._num_states,):
+            raise ValueError(f"an encoder reading needs a state of {self._num_states} entries, got shape {x.shape}")
         noise = self._zeros if self._noise is None else self._noise.sample(_tick(time_s, self._period))
         y = np.empty(self._rows.size)
-        encoder_reading(c_array(x), self._rows, noise, self._step, y)
+        encoder_reading(x, self._rows, noise, self._step, y)
         return y
 
     def joint_positions_at(self, times, states) -> np.ndarray:
-        """The joint positions (N, n) read at each of the N logged
-        ``times`` (s) of the plant states ``states`` (N, num_states)."""
+        """The joint positions (N, n; rad, m for the grippers) read at each
+        of the N logged ``times`` (s) of the plant states ``states`` (N,
+        num_states)."""
+        times, states = np.asarray(times, dtype=float), np.asarray(states, dtype=float)
+        if times.ndim != 1 or states.shape != (times.size, self._num_states):
+            raise ValueError(f"joint_positions_at needs N times and (N, {self._num_states}) states, got shapes "
+                             f"{times.shape} and {states.shape}")
         return np.array([self.reading(t, x)[: self._n] for t, x in zip(times, states)]).reshape(-1, self._n)
 
 
@@ -702,22 +727,18 @@ def encoder_model(robot: SimulatedRobot, noise: SensorNoise, seed: int) -> Encod
     return EncoderModel(nx, index.q_joint, nq + index.v_joint, std, step, seed, _STREAM_ENCODERS, plant.time_step())
 
 
-def make_encoders(robot: SimulatedRobot, noise: SensorNoise, seed: int) -> Diagram:
+def make_encoders(model: EncoderModel) -> Diagram:
     """Diagram: input ``plant_state`` [q; v]; outputs ``position`` and
-    ``velocity`` (30 each, actuator order; rad, rad/s; m, m/s for grippers),
-    the readings of :func:`encoder_model` (a C++ selection when they are
-    exact)."""
-    plant, index = robot.plant, robot.index
-    nq, nx = plant.num_positions(), plant.num_multibody_states()
+    ``velocity`` (n each, actuator order; rad, rad/s; m, m/s for grippers),
+    the readings of ``model`` (a C++ selection when they are exact)."""
     builder = DiagramBuilder()
-    n = len(index.q_joint)
-    rows = np.concatenate([index.q_joint, nq + index.v_joint])
-    if noise.encoder_rad > 0.0 or noise.encoder_rad_s > 0.0 or noise.encoder_step_rad > 0.0:
-        readout = builder.AddSystem(EncoderReadout(encoder_model(robot, noise, seed)))
-        readout.set_name("encoder_readout")
-    else:
-        readout = builder.AddSystem(MatrixGain(_selector(rows, nx)))
+    n = model.num_joints
+    if model.exact:
+        readout = builder.AddSystem(MatrixGain(_selector(model.rows, model.num_states)))
         readout.set_name("select_joints")
+    else:
+        readout = builder.AddSystem(EncoderReadout(model))
+        readout.set_name("encoder_readout")
     split = builder.AddSystem(Demultiplexer(2 * n, n))
     split.set_name("position_velocity")
     builder.ExportInput(readout.get_input_port(), "plant_state")
@@ -862,7 +883,8 @@ def add_sensors(
         )
     prefix = plant.GetModelInstanceName(robot.model)
 
-    encoders = builder.AddSystem(make_encoders(robot, noise, seed))
+    model = encoder_model(robot, noise, seed)
+    encoders = builder.AddSystem(make_encoders(model))
     encoders.set_name(f"{prefix}_encoders")
     builder.Connect(plant.get_state_output_port(), encoders.GetInputPort("plant_state"))
 
@@ -904,7 +926,7 @@ def add_sensors(
     return Sensors(
         period=plant.time_step(),
         encoders=encoders,
-        encoder_model=encoder_model(robot, noise, seed),
+        encoder_model=model,
         imu=imu,
         force_torque=ft,
         joint_positions=encoders.GetOutputPort("position"),

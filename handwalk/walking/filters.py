@@ -6,10 +6,10 @@ torso) and the running-mean tare of a force sensor.
 The low-pass's step and gain and the tracker's step are compiled kernels
 (:func:`low_pass_kernel`, :func:`low_pass_gain_kernel`,
 :func:`alpha_beta_kernel`), which the compiled 1 kHz ticks call, each behind
-a Python adapter on floats; so are the tare's running mean and the feet's
-tare (:func:`tare_accumulate`, :func:`learn_foot_tares`), in place on the
-arrays of the state. The systems that call them at 1 kHz keep their state in
-the Context.
+a Python adapter on floats. The tare's running mean and the feet's tare
+(:func:`tare_accumulate`, :func:`learn_foot_tares`) are compiled too and
+called directly, in place on the arrays of the state. The systems that call
+them at 1 kHz keep their state in the Context.
 
 First-order low-pass
 --------------------
@@ -150,7 +150,7 @@ def warm_up() -> None:
     alpha_beta_step((0.0,), (0.0,), (0.0,), 0.001, 0.5, 0.1)
     low_pass_step((0.0,), (1.0,), low_pass_gain(0.004, 0.001))
     tare_accumulate(np.zeros(6), 0.0, np.zeros(6), np.zeros(6))
-    learn_foot_tares(np.zeros(24), np.zeros(24), np.ones((2, 5)), np.array([12, 18]), 0.0, 20.0, 0.05,
+    learn_foot_tares(np.zeros(24), np.zeros(24), np.ones((2, 5)), np.array([12, 18], dtype=np.int64), 0.0, 20.0, 0.05,
                      np.zeros(24), np.zeros(12), np.zeros(2), np.full(2, math.inf))
 
 
@@ -170,7 +170,11 @@ def tare_accumulate(total, count, residual, mean):
 @kernel
 def learn_foot_tares(raw, poses, geometry, rows, t, unloaded_n, settle_s, tare, sums, counts, since):
     """One tick of the feet's tare (:class:`~handwalk.systems.measurement_filters.MeasuredZmp`),
-    in place on its state.
+    in place on its state: ``raw`` (24) and ``tare`` (24) in the F/T
+    sensors' stacked order, ``poses`` (24: both soles' X_WF), ``geometry``
+    (n, 5: :data:`~handwalk.walking.foot_zmp.GEOMETRY_COLUMNS`), ``rows``
+    (n, int64), ``sums`` (6n), ``counts`` (n) and ``since`` (n), with n
+    the feet; the caller checks the shapes.
 
     For foot k, whose reading is ``raw[rows[k]:rows[k] + 6]`` ([τ; f] in S;
     N·m, N) on the sole of believed pose ``poses[12k:12k + 12]`` (R_WF
