@@ -18,6 +18,7 @@ from handwalk.kinematics.dead_reckoning import (
     torso_from_sole,
 )
 from handwalk.model import robot
+from handwalk.systems.estimator import sole_contact_box
 
 
 def test_the_estimators_leg_kinematics_is_the_chains():
@@ -219,3 +220,87 @@ def test_torso_position_noise_is_the_encoder_noise_through_the_leg_chain():
     assert torso_position_noise(0.0, q0) == 0.0
     with pytest.raises(ValueError, match="encoder_sigma"):
         torso_position_noise(-1.0, q0)
+
+
+#: The soles' contact area in the sole frame (m), which the estimator clamps the CoPs into.
+_BOX = sole_contact_box()
+
+
+def _rolling_foot(rng, pivot_S, ticks):
+    """A left sole, level at a random place and heading, then rocking onto
+    and spinning about the point ``pivot_S`` of its sole (m, sole frame):
+    pitch to 5°, roll to 2° and yaw to 4° over ``ticks`` ticks, while the
+    torso sways and turns above it. Yields (R_WT, p_WT, R_WS, p_WS) per
+    tick, the ground truth."""
+    R0 = RotationMatrix.MakeZRotation(rng.uniform(-np.pi, np.pi)).matrix()
+    p0 = np.array([*rng.uniform(-1.0, 1.0, 2), 0.0])
+    c_W = p0 + R0 @ np.array([*pivot_S, 0.0])  # the contact point: it never moves
+    for k in range(ticks + 1):
+        s = k / ticks
+        turn = RollPitchYaw(math.radians(2.0) * s, math.radians(5.0) * s, math.radians(4.0) * s).ToRotationMatrix()
+        R_WS = turn.matrix() @ R0
+        p_WS = c_W - R_WS @ np.array([*pivot_S, 0.0])
+        R_WT = RollPitchYaw(*(0.05 * np.sin(np.array([3.0, 5.0, 2.0]) * s))).ToRotationMatrix().matrix() @ R0
+        p_WT = p_WS + np.array([0.02 * np.sin(4.0 * s), 0.09 + 0.01 * s, 0.68])
+        yield R_WT, p_WT, R_WS, p_WS
+
+
+@pytest.mark.parametrize("pivot", [(_BOX[1], 0.0), (_BOX[1], _BOX[2]), (_BOX[0], 0.03), (0.06, _BOX[3])],
+                         ids=["toe", "toe_corner", "heel", "outer_edge"])
+def test_a_foot_rolling_about_its_cop_keeps_the_torso_exact(pivot):
+    """A standing foot rocks onto its toe, heel or edge and spins about it
+    (:func:`_rolling_foot`), the F/T reading the CoP at that point (pushed
+    1 cm outside the sole by noise, which the clamp removes): the torso
+    placed about the CoP is the true one to rounding at every tick, and the
+    sole pose is the true one; the flat-foot rule, which keeps the landed
+    pose, is centimetres off by the end."""
+    rng = np.random.default_rng(17)
+    truth = list(_rolling_foot(rng, pivot, 200))
+    R_WT, p_WT, R_WS, p_WS = truth[0]
+    start = [[*R_WS.ravel(), *p_WS], _pose(0.0, -0.09)]
+    right_in_T = (tuple(np.eye(3).ravel()), (0.0, -0.18, -0.6))  # in the air
+    # The reading: a coordinate on the sole's edge read 1 cm beyond it.
+    beyond = [(v + 0.01 if v == _BOX[2 * i + 1] else v - 0.01 if v == _BOX[2 * i] else v) for i, v in enumerate(pivot)]
+    measured = tuple(beyond)
+    for cops in ((measured, (0.0, 0.0)), None):
+        poses, fixed, sums, counts = [list(p) for p in start], [True, False], [[0.0] * 12] * 2, [0.0, 0.0]
+        for R_WT, p_WT, R_WS, p_WS in truth:
+            R_TS, p_TS = R_WT.T @ R_WS, R_WT.T @ (p_WS - p_WT)
+            p_est, poses, fixed, sums, counts, anchor = place_feet(
+                R_WT.ravel().tolist(), ((tuple(R_TS.ravel()), tuple(p_TS)), right_in_T), (True, False),
+                (True, False), 0, poses, fixed, sums, counts, cops=cops, contact_box=_BOX)
+            assert anchor == 0
+            if cops is not None:
+                np.testing.assert_allclose(p_est, p_WT, rtol=0, atol=1e-12)
+                np.testing.assert_allclose(poses[0][:9], R_WS.ravel(), rtol=0, atol=1e-14)
+                np.testing.assert_allclose(poses[0][9:], p_WS, rtol=0, atol=1e-12)
+        if cops is None:
+            assert np.linalg.norm(np.subtract(p_est, p_WT)) > 5e-3
+
+
+def test_a_flat_foot_with_a_noisy_attitude_keeps_its_contact_point():
+    """A foot that stands flat and still under a fixed CoP while the
+    attitude estimate carries 2 mrad of white noise a tick: each tick the
+    rolling contact turns the pose to the noisy orientation about the CoP,
+    so the contact point stays where it was to rounding over 5000 ticks and
+    the sole origin moves by no more than the rotation's error times the
+    CoP's offset: no random walk."""
+    rng = np.random.default_rng(23)
+    cop = (0.08, -0.03)
+    pose = _pose(0.3, 0.09)
+    c_W = np.array(pose[9:]) + np.reshape(pose[:9], (3, 3)) @ np.array([*cop, 0.0])
+    p_TS = np.array([0.0, 0.09, -0.68])  # the torso straight above, upright
+    poses, fixed, sums, counts = [pose, _pose(0.3, -0.09)], [True, False], [[0.0] * 12] * 2, [0.0, 0.0]
+    air = (tuple(np.eye(3).ravel()), (0.0, -0.18, -0.6))
+    largest = 0.0
+    for _ in range(5000):
+        theta = rng.normal(0.0, 2e-3, 3)
+        R_err = RotationMatrix(AngleAxis(np.linalg.norm(theta), theta / np.linalg.norm(theta))).matrix()
+        _, poses, fixed, sums, counts, _ = place_feet(
+            R_err.ravel().tolist(), ((tuple(np.eye(3).ravel()), tuple(p_TS)), air), (True, False), (True, False),
+            0, poses, fixed, sums, counts, cops=(cop, (0.0, 0.0)), contact_box=_BOX)
+        R_WS = np.reshape(poses[0][:9], (3, 3))
+        np.testing.assert_allclose(np.array(poses[0][9:]) + R_WS @ np.array([*cop, 0.0]), c_W, rtol=0, atol=1e-12)
+        largest = max(largest, float(np.linalg.norm(np.array(poses[0][9:]) - pose[9:])))
+    # |(I − R_err) c| ≤ |θ| |c|: 5000 draws of |θ| stay under 6σ√3.
+    assert largest < 6.0 * 2e-3 * math.sqrt(3.0) * math.hypot(*cop)

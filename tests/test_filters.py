@@ -421,3 +421,37 @@ def test_alpha_beta_gains_reject_bad_arguments(args, match):
 
     with pytest.raises(ValueError, match=match):
         alpha_beta_gains(*args)
+
+
+def test_measured_zmp_reads_each_feet_cop_in_its_sole_frame():
+    """A ground force at a known point of each sole (tilted and turned
+    soles, any force inside the friction cone), read through the sensor
+    above it with the plate's weight, gives that point as the foot's
+    ``foot_cops``; a foot below the minimum normal force reads (0, 0)."""
+    zmp = MeasuredZmp(0.004, tare=False)
+    context = zmp.CreateDefaultContext()
+    rng = np.random.default_rng(41)
+    feet = [FootSensorGeometry.from_spec(s) for s in ("l", "r")]
+    names = [name for name, _, _ in FT_SENSORS]
+    rows = [6 * names.index(f"{s}_foot_ft") for s in ("l", "r")]
+    for _ in range(20):
+        R = [RollPitchYaw(*rng.uniform(-0.1, 0.1, 2), rng.uniform(-np.pi, np.pi)).ToRotationMatrix().matrix()
+             for _ in range(2)]
+        p = rng.uniform(-0.3, 0.3, (2, 3))
+        zmp.GetInputPort("sole_poses").FixValue(context, np.concatenate(
+            [np.concatenate([R[k].ravel(), p[k]]) for k in range(2)]))
+        readings = np.zeros(24)
+        points = rng.uniform([-0.1, -0.06], [0.12, 0.06], (2, 2))
+        for k in range(2):
+            f_F = np.array([*rng.uniform(-40.0, 40.0, 2), rng.uniform(100.0, 500.0)])
+            c_S = np.array([points[k, 0], points[k, 1], -feet[k].sensor_height])  # the point, from So
+            g_S = R[k].T @ np.array([0.0, 0.0, -feet[k].plate_mass * GRAVITY])
+            readings[rows[k] : rows[k] + 6] = np.concatenate(
+                [np.cross(c_S, f_F) + np.cross(feet[k].p_SPcm, g_S), f_F + g_S])
+        zmp.GetInputPort("wrenches").FixValue(context, readings)
+        np.testing.assert_allclose(zmp.GetOutputPort("foot_cops").Eval(context), points.ravel(), rtol=0, atol=1e-12)
+    readings[rows[1] : rows[1] + 6] = np.concatenate([np.cross(feet[1].p_SPcm, g_S), g_S])  # right in the air
+    zmp.GetInputPort("wrenches").FixValue(context, readings)
+    cops = zmp.GetOutputPort("foot_cops").Eval(context)
+    np.testing.assert_allclose(cops[:2], points[0], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(cops[2:], [0.0, 0.0])

@@ -144,11 +144,12 @@ def test_foot_zmp_compiled_is_its_source(loaded):
             poses[k, :9] = RollPitchYaw(rng.uniform(-0.1, 0.1, 3)).ToRotationMatrix().matrix().ravel()
             poses[k, 9:] = rng.uniform(-0.2, 0.2, 3)
         geometry = np.column_stack([rng.uniform(0.03, 0.1, 2), rng.uniform(0.2, 1.0, 2), rng.normal(0.0, 0.02, (2, 3))])
-        out = [(np.empty(3), np.empty(2)) for _ in range(2)]
+        out = [(np.empty(3), np.empty(2), np.empty((2, 2))) for _ in range(2)]
         totals = [f(readings, poses, geometry, 10.0, *o) for f, o in zip((zmp_of_feet, zmp_of_feet.py_func), out)]
         assert totals[0] == pytest.approx(totals[1], rel=RTOL)
         np.testing.assert_allclose(out[0][0], out[1][0], rtol=0, atol=RTOL)
         np.testing.assert_allclose(out[0][1], out[1][1], rtol=RTOL)
+        np.testing.assert_allclose(out[0][2], out[1][2], rtol=0, atol=RTOL)
 
 
 def test_balance_law_compiled_is_its_source():
@@ -165,10 +166,14 @@ def test_balance_law_compiled_is_its_source():
     np.testing.assert_allclose(sa, sb, rtol=0, atol=RTOL)
 
 
-def test_sole_placing_compiled_is_its_source():
+@pytest.mark.parametrize("rolls", [False, True], ids=["flat_feet", "rolling_contact"])
+def test_sole_placing_compiled_is_its_source(rolls):
     """The estimator's sole bookkeeping over a seeded random sequence of
-    contacts, both averaging and fixing feet, laid on a tilted floor."""
+    contacts, both averaging and fixing feet, laid on a tilted floor; with
+    ``rolls``, the standing feet roll about random CoPs, some beyond the
+    sole (clamped)."""
     rng = np.random.default_rng(37)
+    box = (-0.085, 0.125, -0.055, 0.055)
     eye = np.eye(3).ravel()
     n = np.array([0.03, -0.02, 1.0])
     n /= np.linalg.norm(n)
@@ -182,10 +187,11 @@ def test_sole_placing_compiled_is_its_source():
         soles_p = np.array([[0.0, 0.1, -0.6], [0.0, -0.1, -0.6]]) + rng.normal(0.0, 1e-3, (2, 3))
         new = (bool(rng.random() < 0.8), bool(rng.random() < 0.8))
         support = int(rng.integers(2))
+        cops = rng.uniform(-0.15, 0.15, (2, 2))
         outs = []
         for placing, (poses, fixed, sums, counts) in zip((place_feet_kernel, place_feet_kernel.py_func), states):
             outs.append(placing(R_WT, soles_R, soles_p, *contact, *new, support, poses, fixed, sums, counts, floor,
-                                True))
+                                True, cops, box, rolls))
         contact = new
         assert outs[0][1] == outs[1][1]
         assert outs[0][0] == pytest.approx(outs[1][0], abs=RTOL)

@@ -82,6 +82,23 @@ def test_the_hand_stays_within_the_target_true_and_believed(recovering):
     assert believed["max"] < TARGET_HAND_MM
 
 
+@pytest.mark.parametrize("phase", [0.0, 0.25, 0.5, 0.75])
+def test_the_hand_stays_within_the_target_at_every_phase_of_the_step(phase):
+    """20 N·s forward at each of the robustness bench's four phases of the
+    step cycle (:func:`handwalk.bench_balance.push_run`): the true hand
+    stays within the issue's 10 mm of its input after the push. At 0.5 and
+    0.75 the stance foot rocks onto its toe and spins about it by some
+    degrees; the estimator's rolling contact (the torso placed about the
+    foot's CoP) keeps the dead reckoning, and so the hand, within the
+    bound, where a foot assumed to keep its landed pose would not."""
+    from handwalk.bench_balance import push_run
+
+    run = push_run(0.0, phase, 20.0, True)
+    assert not run["fell"]
+    assert run["hand_error_after_push_mm"]["max"] < TARGET_HAND_MM
+    assert run["hand_error_encoder_after_push_mm"]["max"] < TARGET_HAND_MM
+
+
 
 def _pushed_forward(phase: float, after_s: float, **step_limits):
     """``fixed_hand`` pushed 30 N·s forward (0.1 s) at ``phase`` of step 2's

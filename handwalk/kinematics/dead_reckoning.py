@@ -27,6 +27,24 @@ over. White noise of σ per tick averages down to σ/√n over n ticks of
 double support (the filtered attitude's error, correlated over its time
 constant, does not average further).
 
+Rolling contact: a standing foot that rocks onto its toes or an edge, or
+spins on them (a push, a late weight shift), moves its sole origin while
+the point it stands on stays put. With the feet's centres of pressure
+(from the foot F/T), each tick a standing foot's pose turns to its
+measured orientation R̂_WT R_TS about its CoP, the point that does not
+slide (:func:`roll_about_contact_kernel`), so that the torso is placed
+from the contact point through the leg chain:
+
+    p_WT = c_W − R_WT (p_TS + R_TS c_S),   c_W = p_WS + R_WS c_S
+
+with c_S the CoP in the sole frame. On a foot that stays flat it is the
+chain above (R_WS = R̂_WT R_TS), and the tick-to-tick noise of the
+measured orientation telescopes: it moves the pose by its change times
+the CoP's offset, not by a random walk. This is the stationary-contact
+assumption of contact-aided leg odometry (Bloesch et al. 2013, "State
+estimation for legged robots", for point feet) put at the centre of
+pressure of a flat foot.
+
 Poses are plain floats: rotations as nine floats, row-major. The functions
 the 1 kHz estimator's compiled tick calls are compiled kernels
 (``*_kernel``), each with a Python adapter that takes any sequence.
@@ -234,7 +252,30 @@ def torso_position_noise(encoder_sigma: float, leg_angles, side: str = "l") -> f
     return float(encoder_sigma * np.linalg.norm(J, axis=1).max())
 
 
-def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, sums, counts, floor=None):
+@kernel
+def roll_about_contact_kernel(R_WT, R_TS, cop, box, pose):
+    """Turn a standing sole's pose (12, in place: R_WS row-major, p_WS) to
+    its measured orientation R_WT R_TS (R_WT nine floats, R_TS an array of
+    nine) about its contact point: the CoP ``cop`` (x, y in the sole frame,
+    m), clamped into ``box`` (x_min, x_max, y_min, y_max, m: the sole's
+    contact area), keeps its world position c_W = p_WS + R_WS c_S."""
+    cx = min(max(cop[0], box[0]), box[1])
+    cy = min(max(cop[1], box[2]), box[3])
+    c0 = pose[9] + pose[0] * cx + pose[1] * cy
+    c1 = pose[10] + pose[3] * cx + pose[4] * cy
+    c2 = pose[11] + pose[6] * cx + pose[7] * cy
+    R_new, _ = sole_in_world_kernel(R_WT, (0.0, 0.0, 0.0),
+                                    (R_TS[0], R_TS[1], R_TS[2], R_TS[3], R_TS[4], R_TS[5], R_TS[6], R_TS[7],
+                                     R_TS[8]), (0.0, 0.0, 0.0))
+    for i in range(9):
+        pose[i] = R_new[i]
+    pose[9] = c0 - (R_new[0] * cx + R_new[1] * cy)
+    pose[10] = c1 - (R_new[3] * cx + R_new[4] * cy)
+    pose[11] = c2 - (R_new[6] * cx + R_new[7] * cy)
+
+
+def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, sums, counts, floor=None,
+               cops=None, contact_box=None):
     """One tick of the sole-pose bookkeeping and the torso position.
 
     R_WT: the attitude (nine floats). soles: per foot (left, right) its X_TS
@@ -250,6 +291,9 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
     floor, a landed foot's mean pose is laid flat onto it at the mean's x, y
     and heading (the paper's footprint on the level ground, on the
     estimated floor), which keeps its height from walking randomly.
+    cops: per foot its CoP (x, y) in its sole frame (m), or None;
+    contact_box: (x_min, x_max, y_min, y_max) of the soles' contact area
+    (m), which the CoPs are clamped into (needed with ``cops``).
 
     The rules (:func:`place_feet_kernel`), in order:
 
@@ -257,11 +301,14 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
        average (count 0).
     2. A landed foot being averaged is frozen (fixed, at its mean) once no
        other fixed foot stands to place the torso from.
-    3. The anchor, the foot the torso is placed from, is the support foot if
+    3. With ``cops``, every fixed foot that stands through this tick rolls
+       to its measured orientation about its CoP
+       (:func:`roll_about_contact_kernel`).
+    4. The anchor, the foot the torso is placed from, is the support foot if
        it is fixed, else the other foot if that one is fixed and standing,
        else the support foot as it is.
-    4. p_WT = p_WS(anchor) − R_WT p_TS(anchor).
-    5. Every other foot: standing and being averaged, its pose is the mean
+    5. p_WT = p_WS(anchor) − R_WT p_TS(anchor).
+    6. Every other foot: standing and being averaged, its pose is the mean
        of its chain estimates X_WT X_TS so far (this one included); in the
        air, it is this tick's estimate; standing and fixed, it keeps its pose.
 
@@ -275,9 +322,15 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
     sums_a = np.array([list(sums[0]), list(sums[1])], dtype=float)
     counts_a = np.array(list(counts), dtype=float)
     plane = floats(floor) if floor is not None else (0.0, 0.0, 1.0, 0.0)
+    rolls = cops is not None
+    if rolls and contact_box is None:
+        raise ValueError("cops need the soles' contact_box")
+    cops_a = np.array([list(cops[0]), list(cops[1])], dtype=float) if rolls else np.zeros((2, 2))
+    box = floats(contact_box) if rolls else (0.0, 0.0, 0.0, 0.0)
     p_WT, anchor = place_feet_kernel(
         floats(R_WT), soles_R, soles_p, bool(was_contact[0]), bool(was_contact[1]), bool(contact[0]),
         bool(contact[1]), int(support), poses_a, fixed_a, sums_a, counts_a, plane, floor is not None,
+        cops_a, box, rolls,
     )
     return (p_WT, [poses_a[0].tolist(), poses_a[1].tolist()], [bool(f) for f in fixed_a],
             [sums_a[0].tolist(), sums_a[1].tolist()], counts_a.tolist(), anchor)
@@ -285,10 +338,11 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
 
 @kernel
 def place_feet_kernel(R_WT, soles_R, soles_p, was_left, was_right, left, right, support, poses, fixed, sums,
-                      counts, floor, has_floor):
+                      counts, floor, has_floor, cops, contact_box, rolls):
     """:func:`place_feet` on arrays, compiled: soles_R (2, 9), soles_p
     (2, 3); poses (2, 12), fixed (2,) (1.0 or 0.0), sums (2, 12) and counts
-    (2,) updated in place; floor a 4-tuple used when ``has_floor``. Returns
+    (2,) updated in place; floor a 4-tuple used when ``has_floor``; cops
+    (2, 2) and the 4-tuple contact_box used when ``rolls``. Returns
     (p_WT, anchor)."""
     was = (was_left, was_right)
     contact = (left, right)
@@ -305,6 +359,10 @@ def place_feet_kernel(R_WT, soles_R, soles_p, was_left, was_right, left, right, 
             if counts[j] >= 1.0:
                 _landed_into(sums[j], counts[j], floor, has_floor, poses[j])
             fixed[j] = 1.0
+    if rolls:
+        for j in range(2):
+            if was[j] and contact[j] and fixed[j] != 0.0:
+                roll_about_contact_kernel(R_WT, soles_R[j], cops[j], contact_box, poses[j])
     other = 1 - support
     if fixed[support] != 0.0:
         anchor = support
@@ -354,5 +412,7 @@ def warm_up() -> None:
     sole = (eye, (0.0, 0.09, -0.6))
     place_feet(eye, (sole, sole), (True, True), (True, True), 0, ([*eye, 0.0, 0.09, 0.0],) * 2, (True, True),
                ([0.0] * 12,) * 2, (0.0, 0.0), (0.0, 0.0, 1.0, 0.0))
+    place_feet(eye, (sole, sole), (True, True), (True, True), 0, ([*eye, 0.0, 0.09, 0.0],) * 2, (True, True),
+               ([0.0] * 12,) * 2, (0.0, 0.0), (0.0, 0.0, 1.0, 0.0), ((0.05, 0.0),) * 2, (-0.1, 0.1, -0.05, 0.05))
     support_after("l", (True, True), 300.0, 300.0, 150.0, 25.0)
     quaternion_rotation((1.0, 0.0, 0.0, 0.0))

@@ -49,6 +49,7 @@ class EstimatorLayout:
     sign: np.ndarray  # (2, 6)
     offsets: np.ndarray  # (2, 6, 3), m
     tip: np.ndarray  # (2, 3), m
+    contact_box: tuple  # (x_min, x_max, y_min, y_max) of the soles' contact area, m
 
 
 @kernel
@@ -60,14 +61,16 @@ def _footprints(poses, footprints):
 
 
 @kernel
-def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel,
+def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel, cops, has_cops,
                    pose, velocity, support, sole_poses, footprints, contact, fixed, sums, counts, touchdowns,
                    ground, ground_sum, ground_count, both_stood, lifted_at, attitude, last_gyro, ticks,
                    on_n, off_n, min_swing_s, gain, start_ticks, alpha, beta, dt, level_floor_rad,
-                   leg_cols, axis, sign, offsets, tip):
+                   leg_cols, axis, sign, offsets, tip, contact_box):
     """One tick at time ``t`` (s) from the encoders ``q`` (30), the IMU
-    (quaternion, gyro, and the accelerometer when ``has_accel``) and the
-    foot normal forces (2), updating the state arrays in place (their
+    (quaternion, gyro, and the accelerometer when ``has_accel``), the
+    foot normal forces (2) and, when ``has_cops``, the feet's CoPs in their
+    sole frames (4: x, y left, then right; the rolling contact of
+    :mod:`handwalk.kinematics.dead_reckoning`), updating the state arrays in place (their
     meaning: :class:`handwalk.systems.estimator.DeadReckoningEstimator`).
     Returns :data:`TICK_OK`, or :data:`IMU_NOT_A_QUATERNION` (nothing
     changed) for an IMU orientation without a finite, non-zero norm."""
@@ -115,7 +118,8 @@ def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel,
     poses = sole_poses.reshape((2, 12))
     floor = (ground[0], ground[1], ground[2], ground[3])
     p_WT, anchor = place_feet_kernel(R_WT, soles_R, soles_p, was_left, was_right, left, right, k, poses, fixed,
-                                     sums.reshape((2, 12)), counts, floor, True)
+                                     sums.reshape((2, 12)), counts, floor, True, cops.reshape((2, 2)), contact_box,
+                                     has_cops)
 
     # 4. The ground plane: the mean over the first stance (until a foot first
     #    lifts) of the plane through the anchor sole, its normal from this

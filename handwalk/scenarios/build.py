@@ -209,6 +209,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
     builder.Connect(sensors.imu_linear_acceleration, estimator.GetInputPort("imu_linear_acceleration"))
     builder.Connect(sensors.wrenches, zmp.GetInputPort("wrenches"))
     builder.Connect(zmp.GetOutputPort("foot_normal_forces"), estimator.GetInputPort("foot_forces"))
+    builder.Connect(zmp.GetOutputPort("foot_cops"), estimator.GetInputPort("foot_cops"))
     builder.Connect(estimator.GetOutputPort("sole_poses"), zmp.GetInputPort("sole_poses"))
     builder.Connect(estimator.GetOutputPort("ground_plane"), compensator.GetInputPort("ground_plane"))
     builder.Connect(zmp.GetOutputPort("p_WZ_xy"), compensator.GetInputPort("measured_zmp"))

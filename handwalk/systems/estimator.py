@@ -1,7 +1,7 @@
 """Dead-reckoning estimator of the torso pose, discrete at 1 kHz.
 
 It reads only sensors: the leg encoders, the IMU (orientation, gyro and
-accelerometer) and the foot normal forces. The math is in :mod:`handwalk.kinematics.attitude`
+accelerometer), the foot normal forces and the feet's centres of pressure. The math is in :mod:`handwalk.kinematics.attitude`
 (the attitude filter) and :mod:`handwalk.kinematics.dead_reckoning` (the
 support foot, the sole poses, the torso position), ordered into one
 compiled tick by :mod:`handwalk.kinematics.dead_reckoning_tick`; every value
@@ -31,6 +31,7 @@ from handwalk.kinematics.dead_reckoning import footprint_of_pose, level_sole_pos
 from handwalk.kinematics.dead_reckoning_tick import IMU_NOT_A_QUATERNION, EstimatorLayout, estimator_tick
 from handwalk.kinematics.ground import ground_plane_of_sole
 from handwalk.model import robot as robot_model
+from handwalk.model import spec
 
 #: A foot touches down above this normal force (N) and lifts off below the
 #: second; the gap keeps a foot sharing the load from flickering, and the
@@ -54,7 +55,10 @@ class DeadReckoningEstimator(LeafSystem):
     ``imu_angular_velocity`` (w_WI_I, rad/s), ``foot_forces`` (normal force
     on the left and right sole, N); optional ``imu_linear_acceleration``
     (R_IW (a_WI − g), m/s², the accelerometer; unconnected, the tracker
-    predicts a constant velocity).
+    predicts a constant velocity); optional ``foot_cops`` (4: each foot's
+    CoP x, y in its sole frame, left then right, m; connected, a standing
+    foot rolls about its CoP, :mod:`handwalk.kinematics.dead_reckoning`;
+    unconnected, a standing foot keeps its pose).
 
     Outputs (held in discrete state, sampled every 1 ms):
     ``torso_pose`` X_WT (12: R row-major, p, m), ``support`` (0 left,
@@ -126,6 +130,8 @@ class DeadReckoningEstimator(LeafSystem):
         self._gyro = self.DeclareVectorInputPort("imu_angular_velocity", 3)
         self._forces = self.DeclareVectorInputPort("foot_forces", 2)
         self._accel = self.DeclareVectorInputPort("imu_linear_acceleration", 3)
+        self._cops = self.DeclareVectorInputPort("foot_cops", 4)
+        self._no_cops = np.zeros(4)
         if initial_sole_poses is None:
             fp = np.asarray(initial_footprints, dtype=float).reshape(2, 3)
             poses = np.concatenate([np.concatenate(level_sole_pose(f.tolist())) for f in fp])
@@ -176,18 +182,20 @@ class DeadReckoningEstimator(LeafSystem):
         which updates the state in place."""
         state = discrete_state.get_mutable_value
         has_accel = self._accel.HasValue(context)
+        has_cops = self._cops.HasValue(context)
         L = self._layout
         q_imu = self._imu.Eval(context)
         code = estimator_tick(
             context.get_time(), self._q.Eval(context), q_imu, self._gyro.Eval(context), self._forces.Eval(context),
             self._accel.Eval(context) if has_accel else self._no_accel, has_accel,
+            self._cops.Eval(context) if has_cops else self._no_cops, has_cops,
             state(self._pose), state(self._velocity), state(self._support), state(self._sole_poses),
             state(self._footprints), state(self._contact), state(self._fixed), state(self._sums), state(self._counts),
             state(self._touchdowns), state(self._ground), state(self._ground_sum), state(self._ground_count),
             state(self._ground_both_stood), state(self._lifted_at), state(self._attitude), state(self._last_gyro),
             state(self._ticks),
             self._on, self._off, self._min_swing, self._gain, self._start_ticks, self._alpha, self._beta,
-            CONTROL_PERIOD_S, LEVEL_FLOOR_RAD, L.leg_cols, L.axis, L.sign, L.offsets, L.tip,
+            CONTROL_PERIOD_S, LEVEL_FLOOR_RAD, L.leg_cols, L.axis, L.sign, L.offsets, L.tip, L.contact_box,
         )
         if code == IMU_NOT_A_QUATERNION:
             raise ValueError(f"not a quaternion of finite, non-zero norm: {tuple(q_imu.tolist())!r}")
@@ -198,8 +206,17 @@ def estimator_layout() -> EstimatorLayout:
     axis, sign, offsets, tip = AxisChain.stacked([leg_axis_chain(side) for side in CODE_SIDE])
     return EstimatorLayout(
         leg_cols=np.array([robot_model.LEG[side] for side in CODE_SIDE], dtype=np.int64),
-        axis=axis, sign=sign, offsets=offsets, tip=tip,
+        axis=axis, sign=sign, offsets=offsets, tip=tip, contact_box=sole_contact_box(),
     )
+
+
+def sole_contact_box() -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) in the sole frame (m): the rectangle of
+    the four contact spheres' touching points (their x and y in the foot
+    link frame, which the sole frame shares), which holds every CoP."""
+    xs = [p[0] for p in spec.sole_contact_points()]
+    ys = [p[1] for p in spec.sole_contact_points()]
+    return (min(xs), max(xs), min(ys), max(ys))
 
 
 def warm_up() -> None:
@@ -216,4 +233,6 @@ def warm_up() -> None:
     system.GetInputPort("imu_angular_velocity").FixValue(context, np.zeros(3))
     system.GetInputPort("foot_forces").FixValue(context, [300.0, 300.0])
     system.GetInputPort("imu_linear_acceleration").FixValue(context, [0.0, 0.0, 9.81])
+    system.EvalUniquePeriodicDiscreteUpdate(context)
+    system.GetInputPort("foot_cops").FixValue(context, [0.02, 0.0, 0.02, 0.0])
     system.EvalUniquePeriodicDiscreteUpdate(context)

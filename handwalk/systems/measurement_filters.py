@@ -46,13 +46,15 @@ UNLOADED_SETTLE_S = 0.05
 class ZmpReading:
     """One tick's outputs of :class:`MeasuredZmp`: the low-passed p_WZ_xy
     (2, m, world x and y), p_WZ (3, m, world), each foot's normal force
-    along its sole normal less the plate's weight (2, N; left, right) and
-    the tared readings (24: [τ; f] in each sensor frame S, N·m and N,
-    :data:`FT_SENSORS` order)."""
+    along its sole normal less the plate's weight (2, N; left, right),
+    each foot's CoP in its sole frame (4: x, y of the left then the right,
+    m) and the tared readings (24: [τ; f] in each sensor frame S, N·m and
+    N, :data:`FT_SENSORS` order)."""
 
     p_WZ_xy: tuple
     p_WZ: np.ndarray
     normals: np.ndarray
+    cops: np.ndarray
     tared: np.ndarray
 
 
@@ -74,6 +76,9 @@ class MeasuredZmp(LeafSystem):
     - ``p_WZ`` (3, m, world): the ZMP before the low-pass;
     - ``foot_normal_forces`` (2, N): each foot's tared normal force along
       its sole normal, less the plate's weight (touchdown detection);
+    - ``foot_cops`` (4, m): each foot's centre of pressure (x, y) in its
+      sole frame F, left then right; (0, 0) for a foot under
+      ``min_normal_force`` (the estimator's rolling contact);
     - ``wrenches`` (24): the readings less the tare; the wrists' pass as
       they are (their reader tares them: the hand's weight is part of what
       it subtracts).
@@ -118,6 +123,7 @@ class MeasuredZmp(LeafSystem):
             ("p_WZ_xy", 2, self._calc_filtered),
             ("p_WZ", 3, self._calc_p_WZ),
             ("foot_normal_forces", 2, self._calc_foot_normal_forces),
+            ("foot_cops", 4, self._calc_foot_cops),
             ("wrenches", n, self._calc_wrenches),
         ):
             self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc={self._reading.ticket()})
@@ -136,12 +142,12 @@ class MeasuredZmp(LeafSystem):
         # the believed soles, and its low-pass from the state's last output
         # (the first tick passes it through).
         tared = self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value()
-        p_WZ, _, normals = zmp_of_stacked_readings(tared, self._poses.Eval(context).reshape(2, 12),
+        p_WZ, _, normals, cops = zmp_of_stacked_readings(tared, self._poses.Eval(context).reshape(2, 12),
                                                    self._geometry, self._min_force)
         u = p_WZ[:2].tolist()
         if context.get_discrete_state(self._primed).get_value()[0] > 0.0:
             u = low_pass_step(context.get_discrete_state(self._y).get_value().tolist(), u, self._gain)
-        value.set_value(ZmpReading(tuple(u), p_WZ, normals, tared))
+        value.set_value(ZmpReading(tuple(u), p_WZ, normals, cops.reshape(4), tared))
 
     def _calc_filtered(self, context, output):
         output.SetFromVector(self._reading.Eval(context).p_WZ_xy)
@@ -151,6 +157,9 @@ class MeasuredZmp(LeafSystem):
 
     def _calc_foot_normal_forces(self, context, output):
         output.SetFromVector(self._reading.Eval(context).normals)
+
+    def _calc_foot_cops(self, context, output):
+        output.SetFromVector(self._reading.Eval(context).cops)
 
     def _calc_wrenches(self, context, output):
         output.SetFromVector(self._reading.Eval(context).tared)

@@ -49,15 +49,18 @@ def plate_wrench_S(geometry, k, r20, r21, r22):
 
 
 @kernel
-def zmp_of_feet(readings, poses, geometry, min_normal_force, p_WZ, normals):
-    """The ZMP (module docstring) of n feet.
+def zmp_of_feet(readings, poses, geometry, min_normal_force, p_WZ, normals, cops):
+    """The ZMP (module docstring) of n feet, and each foot's own CoP.
 
     ``readings`` (n, 6): each foot sensor's [τ; f] about So, in S (N·m; N).
     ``poses`` (n, 12): each sole's X_WF, R_WF row-major then p_WF (m).
     ``geometry`` (n, 5): :data:`GEOMETRY_COLUMNS`.
-    Writes p_WZ (3, m, world) and ``normals`` (n, N: each foot's normal
-    force along its sole normal, less the plate's weight); returns the total
-    normal force (N, world z).
+    Writes p_WZ (3, m, world), ``normals`` (n, N: each foot's normal
+    force along its sole normal, less the plate's weight) and ``cops``
+    (n, 2, m: each foot's centre of pressure (x, y) in its sole frame F, on
+    the sole plane: x = −τ_y / f_z, y = τ_x / f_z about Fo; (0, 0), the sole
+    origin, for a foot whose normal force is under ``min_normal_force``);
+    returns the total normal force (N, world z).
     """
     f_x = f_y = f_z = tau_x = tau_y = 0.0
     weight = weighted_height = 0.0
@@ -76,6 +79,10 @@ def zmp_of_feet(readings, poses, geometry, min_normal_force, p_WZ, normals):
         # 2. About Fo: p_FS × f = (-d f_y, d f_x, 0).
         d = geometry[k, 0]
         t0, t1 = t0 - d * f1, t1 + d * f0
+        if f2 >= min_normal_force:
+            cops[k, 0], cops[k, 1] = -t1 / f2, t0 / f2
+        else:
+            cops[k, 0], cops[k, 1] = 0.0, 0.0
         # 3. Rotated to world, moment about Wo.
         F0 = r00 * f0 + r01 * f1 + r02 * f2
         F1 = r10 * f0 + r11 * f1 + r12 * f2
@@ -106,5 +113,5 @@ def warm_up() -> None:
     poses[:, [0, 4, 8]] = 1.0
     readings = np.zeros((2, 6))
     readings[:, 5] = 300.0
-    zmp_of_feet(readings, poses, np.ones((2, 5)), 10.0, np.empty(3), np.empty(2))
+    zmp_of_feet(readings, poses, np.ones((2, 5)), 10.0, np.empty(3), np.empty(2), np.empty((2, 2)))
     plate_wrench_S(np.ones((2, 5)), 0, 0.0, 0.0, 1.0)
