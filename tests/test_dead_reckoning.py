@@ -268,7 +268,7 @@ def test_a_foot_rolling_about_its_cop_keeps_the_torso_exact(pivot):
             R_TS, p_TS = R_WT.T @ R_WS, R_WT.T @ (p_WS - p_WT)
             p_est, poses, fixed, sums, counts, anchor = place_feet(
                 R_WT.ravel().tolist(), ((tuple(R_TS.ravel()), tuple(p_TS)), right_in_T), (True, False),
-                (True, False), 0, poses, fixed, sums, counts, cops=cops, contact_box=_BOX)
+                (True, False), 0, poses, fixed, sums, counts, cops=cops, contact_box=_BOX, edge_margin=0.01)
             assert anchor == 0
             if cops is not None:
                 np.testing.assert_allclose(p_est, p_WT, rtol=0, atol=1e-12)
@@ -278,15 +278,18 @@ def test_a_foot_rolling_about_its_cop_keeps_the_torso_exact(pivot):
             assert np.linalg.norm(np.subtract(p_est, p_WT)) > 5e-3
 
 
-def test_a_flat_foot_with_a_noisy_attitude_keeps_its_contact_point():
-    """A foot that stands flat and still under a fixed CoP while the
-    attitude estimate carries 2 mrad of white noise a tick: each tick the
-    rolling contact turns the pose to the noisy orientation about the CoP,
-    so the contact point stays where it was to rounding over 5000 ticks and
-    the sole origin moves by no more than the rotation's error times the
-    CoP's offset: no random walk."""
+@pytest.mark.parametrize("cop, rolls", [((_BOX[1] - 0.005, -0.03), True), ((0.08, -0.03), False)],
+                         ids=["cop_near_the_toe", "cop_inside"])
+def test_a_standing_foot_under_a_noisy_attitude_keeps_its_contact_point(cop, rolls):
+    """A foot that stands still under a fixed CoP while the attitude
+    estimate carries 2 mrad of white noise a tick. With the CoP 5 mm from
+    the toe edge (within the 1 cm margin) the foot rolls: each tick its pose
+    turns to the noisy orientation about the CoP, so the contact point stays
+    where it was to rounding over 5000 ticks and the sole origin moves by no
+    more than the rotation's error times the CoP's offset: no random walk.
+    With the CoP further in the foot stands flat and keeps its pose
+    exactly."""
     rng = np.random.default_rng(23)
-    cop = (0.08, -0.03)
     pose = _pose(0.3, 0.09)
     c_W = np.array(pose[9:]) + np.reshape(pose[:9], (3, 3)) @ np.array([*cop, 0.0])
     p_TS = np.array([0.0, 0.09, -0.68])  # the torso straight above, upright
@@ -298,9 +301,13 @@ def test_a_flat_foot_with_a_noisy_attitude_keeps_its_contact_point():
         R_err = RotationMatrix(AngleAxis(np.linalg.norm(theta), theta / np.linalg.norm(theta))).matrix()
         _, poses, fixed, sums, counts, _ = place_feet(
             R_err.ravel().tolist(), ((tuple(np.eye(3).ravel()), tuple(p_TS)), air), (True, False), (True, False),
-            0, poses, fixed, sums, counts, cops=(cop, (0.0, 0.0)), contact_box=_BOX)
+            0, poses, fixed, sums, counts, cops=(cop, (0.0, 0.0)), contact_box=_BOX, edge_margin=0.01)
+        if not rolls:
+            assert poses[0] == pose
+            continue
         R_WS = np.reshape(poses[0][:9], (3, 3))
         np.testing.assert_allclose(np.array(poses[0][9:]) + R_WS @ np.array([*cop, 0.0]), c_W, rtol=0, atol=1e-12)
         largest = max(largest, float(np.linalg.norm(np.array(poses[0][9:]) - pose[9:])))
     # |(I − R_err) c| ≤ |θ| |c|: 5000 draws of |θ| stay under 6σ√3.
     assert largest < 6.0 * 2e-3 * math.sqrt(3.0) * math.hypot(*cop)
+    assert largest > 0.0 or not rolls

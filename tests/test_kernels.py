@@ -170,8 +170,8 @@ def test_balance_law_compiled_is_its_source():
 def test_sole_placing_compiled_is_its_source(rolls):
     """The estimator's sole bookkeeping over a seeded random sequence of
     contacts, both averaging and fixing feet, laid on a tilted floor; with
-    ``rolls``, the standing feet roll about random CoPs, some beyond the
-    sole (clamped)."""
+    ``rolls``, the standing feet roll about random CoPs near the sole's edge
+    or beyond it (clamped), and keep their pose for those further in."""
     rng = np.random.default_rng(37)
     box = (-0.085, 0.125, -0.055, 0.055)
     eye = np.eye(3).ravel()
@@ -191,7 +191,7 @@ def test_sole_placing_compiled_is_its_source(rolls):
         outs = []
         for placing, (poses, fixed, sums, counts) in zip((place_feet_kernel, place_feet_kernel.py_func), states):
             outs.append(placing(R_WT, soles_R, soles_p, *contact, *new, support, poses, fixed, sums, counts, floor,
-                                True, cops, box, rolls))
+                                True, cops, box, 0.01, rolls))
         contact = new
         assert outs[0][1] == outs[1][1]
         assert outs[0][0] == pytest.approx(outs[1][0], abs=RTOL)

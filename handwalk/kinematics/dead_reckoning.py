@@ -29,21 +29,25 @@ constant, does not average further).
 
 Rolling contact: a standing foot that rocks onto its toes or an edge, or
 spins on them (a push, a late weight shift), moves its sole origin while
-the point it stands on stays put. With the feet's centres of pressure
-(from the foot F/T), each tick a standing foot's pose turns to its
-measured orientation R̂_WT R_TS about its CoP, the point that does not
-slide (:func:`roll_about_contact_kernel`), so that the torso is placed
-from the contact point through the leg chain:
+the point it stands on stays put. A flat foot cannot turn about an inner
+point without slipping: it rolls about an edge, and its centre of pressure
+(from the foot F/T) then sits on that edge. So each tick a standing foot
+whose CoP is within an edge margin of its sole's contact area (or beyond
+it) turns to its measured orientation R̂_WT R_TS about its CoP, the point
+that does not slide (:func:`roll_about_contact_kernel`), and the torso is
+placed from the contact point through the leg chain:
 
     p_WT = c_W − R_WT (p_TS + R_TS c_S),   c_W = p_WS + R_WS c_S
 
-with c_S the CoP in the sole frame. On a foot that stays flat it is the
-chain above (R_WS = R̂_WT R_TS), and the tick-to-tick noise of the
-measured orientation telescopes: it moves the pose by its change times
-the CoP's offset, not by a random walk. This is the stationary-contact
-assumption of contact-aided leg odometry (Bloesch et al. 2013, "State
-estimation for legged robots", for point feet) put at the centre of
-pressure of a flat foot.
+with c_S the CoP in the sole frame. A foot whose CoP is further in keeps
+its pose: it stands flat, and the measured orientation's error (the
+attitude filter's, a few mrad) times the CoP's travel across the sole
+would otherwise move it by tenths of a millimetre a step. While a foot
+rolls, the tick-to-tick noise of the measured orientation telescopes: it
+moves the pose by its change times the CoP's offset, not by a random walk.
+This is the stationary-contact assumption of contact-aided leg odometry
+(Bloesch et al. 2013, "State estimation for legged robots", for point
+feet) put at the edge a flat foot rolls on.
 
 Poses are plain floats: rotations as nine floats, row-major. The functions
 the 1 kHz estimator's compiled tick calls are compiled kernels
@@ -253,12 +257,16 @@ def torso_position_noise(encoder_sigma: float, leg_angles, side: str = "l") -> f
 
 
 @kernel
-def roll_about_contact_kernel(R_WT, R_TS, cop, box, pose):
+def roll_about_contact_kernel(R_WT, R_TS, cop, box, margin, pose):
     """Turn a standing sole's pose (12, in place: R_WS row-major, p_WS) to
     its measured orientation R_WT R_TS (R_WT nine floats, R_TS an array of
-    nine) about its contact point: the CoP ``cop`` (x, y in the sole frame,
-    m), clamped into ``box`` (x_min, x_max, y_min, y_max, m: the sole's
-    contact area), keeps its world position c_W = p_WS + R_WS c_S."""
+    nine) about its contact point, if the CoP ``cop`` (x, y in the sole
+    frame, m) is within ``margin`` (m) of the edge of ``box`` (x_min, x_max,
+    y_min, y_max, m: the sole's contact area) or beyond it: the CoP,
+    clamped into the box, keeps its world position c_W = p_WS + R_WS c_S.
+    Returns whether it turned."""
+    if (box[0] + margin < cop[0] < box[1] - margin) and (box[2] + margin < cop[1] < box[3] - margin):
+        return False
     cx = min(max(cop[0], box[0]), box[1])
     cy = min(max(cop[1], box[2]), box[3])
     c0 = pose[9] + pose[0] * cx + pose[1] * cy
@@ -272,10 +280,11 @@ def roll_about_contact_kernel(R_WT, R_TS, cop, box, pose):
     pose[9] = c0 - (R_new[0] * cx + R_new[1] * cy)
     pose[10] = c1 - (R_new[3] * cx + R_new[4] * cy)
     pose[11] = c2 - (R_new[6] * cx + R_new[7] * cy)
+    return True
 
 
 def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, sums, counts, floor=None,
-               cops=None, contact_box=None):
+               cops=None, contact_box=None, edge_margin=0.0):
     """One tick of the sole-pose bookkeeping and the torso position.
 
     R_WT: the attitude (nine floats). soles: per foot (left, right) its X_TS
@@ -293,7 +302,8 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
     estimated floor), which keeps its height from walking randomly.
     cops: per foot its CoP (x, y) in its sole frame (m), or None;
     contact_box: (x_min, x_max, y_min, y_max) of the soles' contact area
-    (m), which the CoPs are clamped into (needed with ``cops``).
+    (m), which the CoPs are clamped into (needed with ``cops``);
+    edge_margin: how near the box's edge (m) a CoP makes its foot roll.
 
     The rules (:func:`place_feet_kernel`), in order:
 
@@ -301,8 +311,9 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
        average (count 0).
     2. A landed foot being averaged is frozen (fixed, at its mean) once no
        other fixed foot stands to place the torso from.
-    3. With ``cops``, every fixed foot that stands through this tick rolls
-       to its measured orientation about its CoP
+    3. With ``cops``, every fixed foot that stands through this tick with
+       its CoP within ``edge_margin`` of the contact area's edge rolls to
+       its measured orientation about its CoP
        (:func:`roll_about_contact_kernel`).
     4. The anchor, the foot the torso is placed from, is the support foot if
        it is fixed, else the other foot if that one is fixed and standing,
@@ -330,7 +341,7 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
     p_WT, anchor = place_feet_kernel(
         floats(R_WT), soles_R, soles_p, bool(was_contact[0]), bool(was_contact[1]), bool(contact[0]),
         bool(contact[1]), int(support), poses_a, fixed_a, sums_a, counts_a, plane, floor is not None,
-        cops_a, box, rolls,
+        cops_a, box, float(edge_margin), rolls,
     )
     return (p_WT, [poses_a[0].tolist(), poses_a[1].tolist()], [bool(f) for f in fixed_a],
             [sums_a[0].tolist(), sums_a[1].tolist()], counts_a.tolist(), anchor)
@@ -338,11 +349,12 @@ def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, su
 
 @kernel
 def place_feet_kernel(R_WT, soles_R, soles_p, was_left, was_right, left, right, support, poses, fixed, sums,
-                      counts, floor, has_floor, cops, contact_box, rolls):
+                      counts, floor, has_floor, cops, contact_box, edge_margin, rolls):
     """:func:`place_feet` on arrays, compiled: soles_R (2, 9), soles_p
     (2, 3); poses (2, 12), fixed (2,) (1.0 or 0.0), sums (2, 12) and counts
     (2,) updated in place; floor a 4-tuple used when ``has_floor``; cops
-    (2, 2) and the 4-tuple contact_box used when ``rolls``. Returns
+    (2, 2), the 4-tuple contact_box and edge_margin (m) used when
+    ``rolls``. Returns
     (p_WT, anchor)."""
     was = (was_left, was_right)
     contact = (left, right)
@@ -362,7 +374,7 @@ def place_feet_kernel(R_WT, soles_R, soles_p, was_left, was_right, left, right, 
     if rolls:
         for j in range(2):
             if was[j] and contact[j] and fixed[j] != 0.0:
-                roll_about_contact_kernel(R_WT, soles_R[j], cops[j], contact_box, poses[j])
+                roll_about_contact_kernel(R_WT, soles_R[j], cops[j], contact_box, edge_margin, poses[j])
     other = 1 - support
     if fixed[support] != 0.0:
         anchor = support
@@ -413,6 +425,6 @@ def warm_up() -> None:
     place_feet(eye, (sole, sole), (True, True), (True, True), 0, ([*eye, 0.0, 0.09, 0.0],) * 2, (True, True),
                ([0.0] * 12,) * 2, (0.0, 0.0), (0.0, 0.0, 1.0, 0.0))
     place_feet(eye, (sole, sole), (True, True), (True, True), 0, ([*eye, 0.0, 0.09, 0.0],) * 2, (True, True),
-               ([0.0] * 12,) * 2, (0.0, 0.0), (0.0, 0.0, 1.0, 0.0), ((0.05, 0.0),) * 2, (-0.1, 0.1, -0.05, 0.05))
+               ([0.0] * 12,) * 2, (0.0, 0.0), (0.0, 0.0, 1.0, 0.0), ((0.1, 0.0),) * 2, (-0.1, 0.1, -0.05, 0.05), 0.01)
     support_after("l", (True, True), 300.0, 300.0, 150.0, 25.0)
     quaternion_rotation((1.0, 0.0, 0.0, 0.0))

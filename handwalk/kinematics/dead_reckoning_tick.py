@@ -50,6 +50,7 @@ class EstimatorLayout:
     offsets: np.ndarray  # (2, 6, 3), m
     tip: np.ndarray  # (2, 3), m
     contact_box: tuple  # (x_min, x_max, y_min, y_max) of the soles' contact area, m
+    edge_margin: float  # m: a CoP this near the contact area's edge rolls its foot
 
 
 @kernel
@@ -65,7 +66,7 @@ def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel, cops, has_cops,
                    pose, velocity, support, sole_poses, footprints, contact, fixed, sums, counts, touchdowns,
                    ground, ground_sum, ground_count, both_stood, lifted_at, attitude, last_gyro, ticks,
                    on_n, off_n, min_swing_s, gain, start_ticks, alpha, beta, dt, level_floor_rad,
-                   leg_cols, axis, sign, offsets, tip, contact_box):
+                   leg_cols, axis, sign, offsets, tip, contact_box, edge_margin):
     """One tick at time ``t`` (s) from the encoders ``q`` (30), the IMU
     (quaternion, gyro, and the accelerometer when ``has_accel``), the
     foot normal forces (2) and, when ``has_cops``, the feet's CoPs in their
@@ -119,7 +120,7 @@ def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel, cops, has_cops,
     floor = (ground[0], ground[1], ground[2], ground[3])
     p_WT, anchor = place_feet_kernel(R_WT, soles_R, soles_p, was_left, was_right, left, right, k, poses, fixed,
                                      sums.reshape((2, 12)), counts, floor, True, cops.reshape((2, 2)), contact_box,
-                                     has_cops)
+                                     edge_margin, has_cops)
 
     # 4. The ground plane: the mean over the first stance (until a foot first
     #    lifts) of the plane through the anchor sole, its normal from this

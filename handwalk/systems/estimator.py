@@ -47,6 +47,12 @@ MIN_SWING_S = 0.1
 LEVEL_FLOOR_RAD = math.radians(1.0)
 SIDE_CODE = {"l": 0.0, "r": 1.0}
 CODE_SIDE = ("l", "r")
+#: A standing foot whose CoP comes this near its contact area's edge (m)
+#: rolls about it (:mod:`handwalk.kinematics.dead_reckoning`): within the
+#: foot F/T's CoP noise of the edge it rolls on (a millimetre at a few
+#: hundred newtons), and outside the CoP's reach in walking on flat feet
+#: (its ZMP margin, centimetres).
+ROLL_EDGE_MARGIN_M = 0.01
 
 
 class DeadReckoningEstimator(LeafSystem):
@@ -196,6 +202,7 @@ class DeadReckoningEstimator(LeafSystem):
             state(self._ticks),
             self._on, self._off, self._min_swing, self._gain, self._start_ticks, self._alpha, self._beta,
             CONTROL_PERIOD_S, LEVEL_FLOOR_RAD, L.leg_cols, L.axis, L.sign, L.offsets, L.tip, L.contact_box,
+            L.edge_margin,
         )
         if code == IMU_NOT_A_QUATERNION:
             raise ValueError(f"not a quaternion of finite, non-zero norm: {tuple(q_imu.tolist())!r}")
@@ -207,6 +214,7 @@ def estimator_layout() -> EstimatorLayout:
     return EstimatorLayout(
         leg_cols=np.array([robot_model.LEG[side] for side in CODE_SIDE], dtype=np.int64),
         axis=axis, sign=sign, offsets=offsets, tip=tip, contact_box=sole_contact_box(),
+        edge_margin=ROLL_EDGE_MARGIN_M,
     )
 
 
