@@ -18,7 +18,7 @@ from handwalk.kinematics.dead_reckoning import (
     torso_from_sole,
 )
 from handwalk.model import robot
-from handwalk.systems.estimator import sole_contact_box
+from handwalk.model.spec import sole_contact_box
 
 
 def test_the_estimators_leg_kinematics_is_the_chains():

@@ -263,10 +263,9 @@ def roll_about_contact_kernel(R_WT, R_TS, cop, box, margin, pose):
     nine) about its contact point, if the CoP ``cop`` (x, y in the sole
     frame, m) is within ``margin`` (m) of the edge of ``box`` (x_min, x_max,
     y_min, y_max, m: the sole's contact area) or beyond it: the CoP,
-    clamped into the box, keeps its world position c_W = p_WS + R_WS c_S.
-    Returns whether it turned."""
+    clamped into the box, keeps its world position c_W = p_WS + R_WS c_S."""
     if (box[0] + margin < cop[0] < box[1] - margin) and (box[2] + margin < cop[1] < box[3] - margin):
-        return False
+        return
     cx = min(max(cop[0], box[0]), box[1])
     cy = min(max(cop[1], box[2]), box[3])
     c0 = pose[9] + pose[0] * cx + pose[1] * cy
@@ -280,7 +279,6 @@ def roll_about_contact_kernel(R_WT, R_TS, cop, box, margin, pose):
     pose[9] = c0 - (R_new[0] * cx + R_new[1] * cy)
     pose[10] = c1 - (R_new[3] * cx + R_new[4] * cy)
     pose[11] = c2 - (R_new[6] * cx + R_new[7] * cy)
-    return True
 
 
 def place_feet(R_WT, soles, was_contact, contact, support: int, poses, fixed, sums, counts, floor=None,
@@ -424,7 +422,5 @@ def warm_up() -> None:
     sole = (eye, (0.0, 0.09, -0.6))
     place_feet(eye, (sole, sole), (True, True), (True, True), 0, ([*eye, 0.0, 0.09, 0.0],) * 2, (True, True),
                ([0.0] * 12,) * 2, (0.0, 0.0), (0.0, 0.0, 1.0, 0.0))
-    place_feet(eye, (sole, sole), (True, True), (True, True), 0, ([*eye, 0.0, 0.09, 0.0],) * 2, (True, True),
-               ([0.0] * 12,) * 2, (0.0, 0.0), (0.0, 0.0, 1.0, 0.0), ((0.1, 0.0),) * 2, (-0.1, 0.1, -0.05, 0.05), 0.01)
     support_after("l", (True, True), 300.0, 300.0, 150.0, 25.0)
     quaternion_rotation((1.0, 0.0, 0.0, 0.0))

@@ -71,8 +71,8 @@ def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel, cops, has_cops,
     (quaternion, gyro, and the accelerometer when ``has_accel``), the
     foot normal forces (2) and, when ``has_cops``, the feet's CoPs in their
     sole frames (4: x, y left, then right; the rolling contact of
-    :mod:`handwalk.kinematics.dead_reckoning`), updating the state arrays in place (their
-    meaning: :class:`handwalk.systems.estimator.DeadReckoningEstimator`).
+    :mod:`handwalk.kinematics.dead_reckoning`), updating the state arrays
+    in place (their meaning: :class:`handwalk.systems.estimator.DeadReckoningEstimator`).
     Returns :data:`TICK_OK`, or :data:`IMU_NOT_A_QUATERNION` (nothing
     changed) for an IMU orientation without a finite, non-zero norm."""
     # 1. The attitude: the first tick takes the IMU as it is, the next ones

@@ -340,3 +340,13 @@ def sole_contact_points() -> tuple[tuple[float, float, float], ...]:
     return tuple(
         (FOOT_FORWARD + sx * hx, sy * hy, z) for sx in (1.0, -1.0) for sy in (1.0, -1.0)
     )
+
+
+def sole_contact_box() -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) in the sole frame (m): the rectangle of
+    the four contact spheres' touching points (:func:`sole_contact_points`;
+    their x and y in the foot link frame, which the sole frame shares),
+    which holds every CoP."""
+    xs = [p[0] for p in sole_contact_points()]
+    ys = [p[1] for p in sole_contact_points()]
+    return (min(xs), max(xs), min(ys), max(ys))

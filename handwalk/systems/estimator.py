@@ -1,8 +1,8 @@
 """Dead-reckoning estimator of the torso pose, discrete at 1 kHz.
 
 It reads only sensors: the leg encoders, the IMU (orientation, gyro and
-accelerometer), the foot normal forces and the feet's centres of pressure. The math is in :mod:`handwalk.kinematics.attitude`
-(the attitude filter) and :mod:`handwalk.kinematics.dead_reckoning` (the
+accelerometer), the foot normal forces and the feet's centres of pressure.
+The math is in :mod:`handwalk.kinematics.attitude` (the attitude filter) and :mod:`handwalk.kinematics.dead_reckoning` (the
 support foot, the sole poses, the torso position), ordered into one
 compiled tick by :mod:`handwalk.kinematics.dead_reckoning_tick`; every value
 that changes lives in the Context's discrete state.
@@ -213,18 +213,9 @@ def estimator_layout() -> EstimatorLayout:
     axis, sign, offsets, tip = AxisChain.stacked([leg_axis_chain(side) for side in CODE_SIDE])
     return EstimatorLayout(
         leg_cols=np.array([robot_model.LEG[side] for side in CODE_SIDE], dtype=np.int64),
-        axis=axis, sign=sign, offsets=offsets, tip=tip, contact_box=sole_contact_box(),
+        axis=axis, sign=sign, offsets=offsets, tip=tip, contact_box=spec.sole_contact_box(),
         edge_margin=ROLL_EDGE_MARGIN_M,
     )
-
-
-def sole_contact_box() -> tuple[float, float, float, float]:
-    """(x_min, x_max, y_min, y_max) in the sole frame (m): the rectangle of
-    the four contact spheres' touching points (their x and y in the foot
-    link frame, which the sole frame shares), which holds every CoP."""
-    xs = [p[0] for p in spec.sole_contact_points()]
-    ys = [p[1] for p in spec.sole_contact_points()]
-    return (min(xs), max(xs), min(ys), max(ys))
 
 
 def warm_up() -> None:
@@ -241,6 +232,4 @@ def warm_up() -> None:
     system.GetInputPort("imu_angular_velocity").FixValue(context, np.zeros(3))
     system.GetInputPort("foot_forces").FixValue(context, [300.0, 300.0])
     system.GetInputPort("imu_linear_acceleration").FixValue(context, [0.0, 0.0, 9.81])
-    system.EvalUniquePeriodicDiscreteUpdate(context)
-    system.GetInputPort("foot_cops").FixValue(context, [0.02, 0.0, 0.02, 0.0])
     system.EvalUniquePeriodicDiscreteUpdate(context)

@@ -678,8 +678,9 @@ FOOT_ROWS = _foot_sensor_rows()
 def zmp_of_stacked_readings(wrenches: np.ndarray, poses: np.ndarray, geometry: np.ndarray,
                             min_normal_force: float) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
     """p_WZ (3, m, world), the total normal force (N), each foot's (2, N)
-    and each foot's CoP in its sole frame (2, 2, m) from the stacked readings ``wrenches`` (24, :data:`FT_SENSORS` order; a
-    fresh array, as a port's Eval gives) and the soles' X_WF ``poses`` (2,
+    and each foot's CoP in its sole frame (2, 2, m) from the stacked
+    readings ``wrenches`` (24, :data:`FT_SENSORS` order; a fresh array, as a
+    port's Eval gives) and the soles' X_WF ``poses`` (2,
     12), with the feet's ``geometry`` (:func:`~handwalk.walking.foot_zmp.geometry_array`)."""
     p_WZ, normals, cops = np.empty(3), np.empty(2), np.empty((2, 2))
     f_z = zmp_of_feet(wrenches[FOOT_ROWS].reshape(2, 6), poses, geometry, min_normal_force, p_WZ, normals, cops)
