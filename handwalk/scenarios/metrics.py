@@ -14,6 +14,7 @@ import numpy as np
 
 from handwalk.kinematics.chain import arm_chain
 from handwalk.model import robot as robot_model
+from handwalk.model import spec
 from handwalk.systems import tick_timer
 from handwalk.systems.contact_monitor import (
     FOOT_COLUMN,
@@ -193,18 +194,52 @@ def loaded_intervals(fz_foot: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[0::2].tolist(), edges[1::2].tolist()))
 
 
-def largest_slip_m(fz: np.ndarray, p_WS: np.ndarray) -> float:
-    """The largest horizontal distance (m) a loaded sole moved from where it
-    was when its load began, over every loaded stretch of either foot.
+def foot_cops_W(contact: np.ndarray) -> np.ndarray:
+    """Each foot's own centre of pressure, p_WCoP.xy of the left and of the
+    right foot ``(N, 2, 2)`` (m, world), from the contact monitor's log
+    ``contact`` ``(N, MONITOR_SIZE)``; NaN where that foot carries no more
+    than LOAD_THRESHOLD_N."""
+    out = np.full((len(contact), 2, 2), np.nan)
+    for k, s in enumerate("lr"):
+        fz, moment = contact[:, FOOT_COLUMN[s]], contact[:, FOOT_COLUMN[s] + 1 : FOOT_COLUMN[s] + 3]
+        has = fz > LOAD_THRESHOLD_N
+        out[has, k] = moment[has] / fz[has, None]
+    return out
 
-    ``fz`` ``(N, 2)`` (N) and ``p_WS`` ``(N, 2, 3)`` (m, world): each foot's
-    normal force and true sole position at the same samples. 0 if no foot is
-    ever loaded."""
+
+def largest_slip_m(fz: np.ndarray, cop_W: np.ndarray, R_WL: np.ndarray, p_WL: np.ndarray) -> float:
+    """The largest horizontal distance (m) a loaded foot slid on the ground,
+    over every loaded stretch (more than FOOT_SUPPORT_N) of either foot.
+
+    A foot that does not slide keeps the sole's material point under its
+    centre of pressure still: a flat foot whose CoP travels across it, a
+    foot that rolls about an edge (its CoP on that edge) and a foot that
+    spins about its CoP all keep it. So the slide is that point's motion:
+    at each sample k the sole point c_L under the foot's CoP (the point of
+    the sole plane, z_L = −FT_TO_SOLE in the foot link frame L, whose world
+    x, y is the CoP's) moves by p_WL,k+1 + R_WL,k+1 c_L − p_WCoP,k to the
+    next sample; a stretch's slide is the largest horizontal length of the
+    sum of those moves from its start. The sole origin's drift is not: a
+    foot that rocks 4° onto its toe moves its origin by a centimetre
+    without sliding.
+
+    ``fz`` ``(N, 2)`` (N): each foot's normal force; ``cop_W`` ``(N, 2, 2)``
+    (m, world): each foot's CoP (:func:`foot_cops_W`); ``R_WL`` ``(N, 2, 3,
+    3)`` and ``p_WL`` ``(N, 2, 3)``: the true foot link poses at the same
+    samples. 0 if no foot is ever loaded for two samples."""
     slip = 0.0
     for foot in range(2):
         for a, b in loaded_intervals(fz[:, foot]):
-            d = np.linalg.norm(p_WS[a:b, foot, :2] - p_WS[a, foot, :2], axis=1)
-            slip = max(slip, float(d.max()))
+            if b - a < 2:
+                continue
+            R, p, c = R_WL[a:b, foot], p_WL[a:b, foot], cop_W[a:b, foot]
+            # The sole point (u, v, −FT_TO_SOLE) in L whose world x, y is the CoP.
+            rhs = c - p[:, :2] + R[:, :2, 2] * spec.FT_TO_SOLE
+            uv = np.linalg.solve(R[:, :2, :2], rhs[..., None])[..., 0]
+            c_L = np.concatenate([uv, np.full((len(uv), 1), -spec.FT_TO_SOLE)], axis=1)
+            moved = p[1:, :2] + np.einsum("nij,nj->ni", R[1:, :2, :], c_L[:-1]) - c[:-1]
+            drift = np.linalg.norm(np.cumsum(moved, axis=0), axis=1)
+            slip = max(slip, float(drift.max()))
     return slip
 
 

@@ -154,6 +154,9 @@ def collect_series(built: BuiltScenario, context) -> dict:
         "contact": contact,  # the contact monitor's raw log
         "foot_fz": fz,  # (N_c, 2) N, left and right foot
         "p_WS": kin["p_WS"][at_contact],  # (N_c, 2, 3) true sole frames at the contact samples
+        "R_WL": kin["R_WL"][at_contact],  # (N_c, 2, 3, 3) and (N_c, 2, 3): true foot link poses, the same samples
+        "p_WL": kin["p_WL"][at_contact],
+        "foot_cop": M.foot_cops_W(contact),  # (N_c, 2, 2) m: each foot's own CoP
         "cop": cop,
         "support_margin": margin,
         "nonfoot_contact": M.nonfoot_contact(contact),
@@ -303,7 +306,9 @@ def _contact_metrics(scenario: Scenario, built: BuiltScenario, series: dict, tou
     )
     if tracking:
         out["zmp_tracking_mm"] = _rounded(tracking)
-    landing = {"slip_max": M.largest_slip_m(series["foot_fz"][upright], series["p_WS"][upright]) * 1e3}
+    slip = M.largest_slip_m(series["foot_fz"][upright], series["foot_cop"][upright], series["R_WL"][upright],
+                            series["p_WL"][upright])
+    landing = {"slip_max": slip * 1e3}
     footsteps = built.systems.get("footsteps")
     if footsteps is not None:
         planned = [plan.steps[0] for plan in footsteps.plans if plan.steps]
