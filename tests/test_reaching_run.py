@@ -18,19 +18,40 @@ def short_reach():
     return run_scenario(dataclasses.replace(scenario, duration_s=0.5, settle_s=0.2), out_dir=None, record=False)
 
 
+def _marker_depths_m(result) -> dict:
+    """The hand's and the target marker's depth (m) in the left camera's
+    frame at the end of the run, from the simulated plant (ground truth)."""
+    from handwalk.scenarios.reaching import OBJECT_BODY, P_HM, table_and_target
+    from handwalk.scenarios.reaching_world import target_marker_offset
+
+    plant, model = result.built.robot.plant, result.built.robot.model
+    context = plant.GetMyContextFromRoot(result.context)
+    X_WL = plant.GetFrameByName("left_camera", model).CalcPoseInWorld(context)
+    cfg = result.built.scenario.reaching
+    side = cfg.side
+    hand = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(f"{side}_hand", model)) @ P_HM
+    obj = plant.GetBodyByName(OBJECT_BODY, plant.GetModelInstanceByName(OBJECT_BODY))
+    target = plant.EvalBodyPoseInWorld(context, obj) @ target_marker_offset(table_and_target(cfg))
+    return {name: float((X_WL.inverse() @ p_WM)[2]) for name, p_WM in (("hand", hand), ("target", target))}
+
+
 def test_first_half_second_tracks_both_markers_and_leads_the_hand_to_the_target(short_reach):
     """Every camera frame of the first 0.5 s (15 Hz: 8 frames) sees and
     triangulates both markers within the stereo bound of the issue (10 mm
-    at 1 m; the hand is at 0.4-0.5 m, the target at about 1.1 m), and the
+    at 1 m, growing as the depth squared: the hand is at about 0.5 m, the
+    target at about 1.07 m, so 11.4 mm), and the
     servo already moves the commanded hand toward the target (forward, by
     about its speed limit times the time since the first frame), with no
     fall and no IK emergency."""
     m = short_reach.metrics
     assert m["fell"] is False and m["ik_emergencies"] == 0
     tri = m["task"]["triangulation_error_mm"]
+    depth = _marker_depths_m(short_reach)
     for name in ("hand", "target"):
         assert tri[name]["frames"] == 8
-        assert tri[name]["rms"] < 10.0
+        # Stereo depth error grows as z² (the disparity error's z² δ / (f b)):
+        # the issue's 10 mm at 1 m, at the marker's own depth.
+        assert tri[name]["rms"] < 10.0 * max(depth[name], 1.0) ** 2, (tri[name], depth[name])
     hand = short_reach.series["hand_cmd"]["r"]
     moved = hand[-1] - hand[0]
     assert moved[0] > 0.03  # 0.12 m/s for about 0.43 s, less the start of the jump filter

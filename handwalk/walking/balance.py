@@ -149,11 +149,22 @@ class StabilizerGains:
     limit_m: bound of each horizontal component of the fast offset (m).
     filter_s: time constant of each of the two first-order filters of the
         DCM estimate (:func:`dcm_filter_step`) (s).
+
+    Why a fast leak. The stabilizer holds a push only until the step
+    adjustment has moved the footprints (:mod:`handwalk.walking.step_adjustment`)
+    and the regenerated pattern heads for them: from then on the pattern
+    carries the recovery. An offset that outlives that hand-over adds to the
+    pattern's own correction and swings the torso past the new footprints,
+    so the fast offset fades in 1/leak = 0.25 s, well inside the step in
+    which the footprints move. k_ξ = 2/s is slower than the pendulum's own
+    divergence (ω ≈ 3.7/s), since the step adjustment, not the ZMP inside
+    the feet, takes the large DCM errors. ``handwalk sweep pushes`` measures
+    what these gains survive.
     """
 
-    k_dcm: float = 3.0
+    k_dcm: float = 2.0
     k_zmp: float = 2.0
-    leak: float = 1.0
+    leak: float = 4.0
     limit_m: float = 0.08
     filter_s: float = 0.01
 
