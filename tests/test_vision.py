@@ -179,3 +179,40 @@ def test_neck_angles_point_the_head_at_the_point():
     assert (pan, tilt) == pytest.approx((math.pi / 4, math.pi / 4))
     assert neck_angles_toward([0.1, 0.0, h - 5.0])[1] == spec.JOINT_BY_NAME["neck_tilt"].upper
     assert rate_limited(0.0, 1.0, 0.1) == pytest.approx(0.1) and rate_limited(0.0, -0.05, 0.1) == -0.05
+
+
+@pytest.mark.parametrize("side", ["l", "r"])
+def test_neck_aims_at_the_encoders_hand_when_its_marker_is_stale(side):
+    """With the target fresh and the hand marker stale (out of view), the
+    neck's aim is the mean of the angles toward the target and toward the
+    hand marker where the encoders put it (p_TM through the arm chain), not
+    toward the target alone; with the hand fresh it is the seen point's. The
+    neck moves at its rate limit toward that aim, so one step shows the
+    aim's direction and a long run reaches it."""
+    from pydrake.systems.analysis import Simulator
+
+    from handwalk.model import robot as robot_model
+    from handwalk.systems.head_pointing import NeckPointing
+    from handwalk.vision.head_geometry import hand_marker_in_torso
+    from handwalk.vision.head_pointing import neck_angles_toward
+
+    rng = np.random.default_rng(7)
+    joints = np.asarray(robot_model.nominal_joint_angles(), dtype=float)
+    joints = joints + rng.uniform(-0.2, 0.2, joints.shape)
+    target_T = np.array([1.0, -0.25, 0.1])
+    seen_hand_T = np.array([0.4, -0.2, -0.1])
+    p_TM = hand_marker_in_torso(joints, side)
+    for hand_age, hand_aim in ((math.inf, p_TM), (0.01, seen_hand_T)):
+        system = NeckPointing((0.0, 0.0), side=side)
+        context = system.CreateDefaultContext()
+        system.GetInputPort("markers").FixValue(context, [0.0] * 6 + [hand_age, 0.01])
+        system.GetInputPort("markers_in_torso").FixValue(context, [*seen_hand_T, *target_T])
+        system.GetInputPort("joint_positions").FixValue(context, joints)
+        simulator = Simulator(system, context)
+        simulator.AdvanceTo(5.0)
+        aims = [neck_angles_toward(hand_aim), neck_angles_toward(target_T)]
+        expected = (0.5 * (aims[0][0] + aims[1][0]), 0.5 * (aims[0][1] + aims[1][1]))
+        neck = system.GetOutputPort("neck").Eval(context)
+        assert tuple(neck[:2]) == pytest.approx(expected, abs=1e-12), (hand_age, neck)
+        alone = neck_angles_toward(target_T)
+        assert abs(neck[1] - alone[1]) > 0.05  # the hand keeps the head lower than the target alone
