@@ -3,8 +3,8 @@
 # robot has an unactuated pitch and roll spring-damper at each hip, in series
 # with the legs, which the encoders do not see (only the IMU and the foot F/T
 # feel it); the controllers' model stays rigid. The same run as fixed_hand.
-# At this stiffness the robot falls without the feedback and walks with it,
-# the hand oscillating by about 25 mm peak to peak (the paper's 20-30 mm).
+# The README's scenario table gives the hand's oscillation with the
+# feedback and without it.
 name: fixed_hand_flexible
 description: "Sec. 7.1: a compliant robot (spring-dampers at the hips) steps in place with the right hand fixed"
 duration_s: 11.5

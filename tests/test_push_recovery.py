@@ -99,6 +99,17 @@ def test_the_hand_stays_within_the_target_at_every_phase_of_the_step(phase):
     assert run["hand_error_encoder_after_push_mm"]["max"] < TARGET_HAND_MM
 
 
+@pytest.mark.parametrize("direction_deg", [90.0, 270.0], ids=["left", "right"])
+def test_a_sideways_push_just_after_lift_off_is_survived_either_way(direction_deg):
+    """The issue's sideways target, 15 N·s, just after a foot lifts (phase
+    0.25 of the bench's step, whose right foot swings), to the left (toward
+    the stance foot, the cell the earlier stabilizer gains fell in) and to
+    the right: no fall in the 2.5 s after the push."""
+    from handwalk.bench_balance import push_run
+
+    run = push_run(direction_deg, 0.25, 15.0, True)
+    assert not run["fell"], run
+
 
 def _pushed_forward(phase: float, after_s: float, **step_limits):
     """``fixed_hand`` pushed 30 N·s forward (0.1 s) at ``phase`` of step 2's
