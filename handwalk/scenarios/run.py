@@ -131,7 +131,8 @@ def collect_series(built: BuiltScenario, context) -> dict:
     # The contact log is sampled at every plant step, on the state log's grid.
     kin = _plant_kinematics(built, context, q)
     at_contact = M.matching_samples(t, t_c)
-    cop, margin = M.cop_and_support_margin(contact, kin["R_WL"][at_contact], kin["p_WL"][at_contact])
+    R_WL, p_WL = kin["R_WL"][at_contact], kin["p_WL"][at_contact]
+    cop, margin = M.cop_and_support_margin(contact, R_WL, p_WL)
     _, support = _log(built, context, "support")
     _, offset = _log(built, context, "torso_offset")
     n = min(len(t), len(hand_cmd), len(torso_est), len(enc))
@@ -154,8 +155,8 @@ def collect_series(built: BuiltScenario, context) -> dict:
         "contact": contact,  # the contact monitor's raw log
         "foot_fz": fz,  # (N_c, 2) N, left and right foot
         "p_WS": kin["p_WS"][at_contact],  # (N_c, 2, 3) true sole frames at the contact samples
-        "R_WL": kin["R_WL"][at_contact],  # (N_c, 2, 3, 3) and (N_c, 2, 3): true foot link poses, the same samples
-        "p_WL": kin["p_WL"][at_contact],
+        "R_WL": R_WL,  # (N_c, 2, 3, 3) and (N_c, 2, 3): true foot link poses, the same samples
+        "p_WL": p_WL,
         "foot_cop": M.foot_cops_W(contact),  # (N_c, 2, 2) m: each foot's own CoP
         "cop": cop,
         "support_margin": margin,
