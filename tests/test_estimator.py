@@ -22,7 +22,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from handwalk.kinematics.attitude import attitude_error_std, attitude_gain
 from handwalk.kinematics.dead_reckoning import quaternion_rotation
 from handwalk.kinematics.leg_ik import solve_leg_ik
-from handwalk.model import robot
+from handwalk.model import robot, spec
 from handwalk.scenarios.posture import initial_posture
 from handwalk.systems.estimator import CODE_SIDE, DeadReckoningEstimator
 from handwalk.systems.hand_pose_vector import pack_pose
@@ -141,12 +141,14 @@ def _torso_velocity(walk: SyntheticWalk, t: np.ndarray) -> np.ndarray:
 
 
 def _run(walk: SyntheticWalk, noise=None, gain: float = 1.0, seed: int = 0, position_gains=(1.0, 1.0),
-         accelerometer: bool = False):
+         accelerometer: bool = False, cops=None):
     """Runs the estimator over the walk; returns the torso position errors
     (N, 3, m), the final sole poses (believed, true), the touchdowns, the
     footprints, the ground plane and the torso velocity estimates (N, 3, m/s).
     With ``accelerometer`` the IMU also reads the specific force R_WTᵀ (a − g)
-    of the tick's mean acceleration a (plus ``noise.accelerometer_m_s2``)."""
+    of the tick's mean acceleration a (plus ``noise.accelerometer_m_s2``).
+    With ``cops``, a function of t giving the feet's CoPs (4: x, y in each
+    sole frame, left then right, m), the foot F/T's CoPs are connected."""
     rng = np.random.default_rng(seed)
     R0, p0 = walk.torso(0.0)
     footprints = []
@@ -182,6 +184,8 @@ def _run(walk: SyntheticWalk, noise=None, gain: float = 1.0, seed: int = 0, posi
         est.GetInputPort("imu_orientation").FixValue(context, _quaternion(R_WT))
         est.GetInputPort("imu_angular_velocity").FixValue(context, w)
         est.GetInputPort("foot_forces").FixValue(context, truth["forces"][k])
+        if cops is not None:
+            est.GetInputPort("foot_cops").FixValue(context, cops(t))
         context.SetTime(t)
         context.SetDiscreteState(est.EvalUniquePeriodicDiscreteUpdate(context))
         pose = est.GetOutputPort("torso_pose").Eval(context)
@@ -217,6 +221,29 @@ def test_noise_free_readings_give_the_true_torso_and_soles_through_the_steps(til
         assert abs(true[0, 11]) > 0.01
     # The floor learnt in the first stance: normal R_WG e_z through the origin.
     np.testing.assert_allclose(ground, [*walk.R_WG[:, 2], 0.0], atol=1e-9)
+
+
+@pytest.mark.parametrize("tilt_deg", [(3.0, 0.0), (-3.0, 0.0), (0.0, 3.0), (3.0, -3.0)])
+def test_a_cop_at_the_edge_while_the_floor_is_learnt_turns_no_sole(tilt_deg):
+    """In the first stance the standing soles lie on the floor being learnt:
+    a CoP read at a corner of the contact area then (the start's settling on
+    a floor of unknown slope) is no roll. The estimator, told level soles on
+    a tilted floor, stays exact (1e-9 m) through the steps, as it does with
+    the CoPs unconnected; rolling the level sole about that corner to its
+    measured tilt would have moved its origin by the corner's lever times
+    the tilt, millimetres. After the first stance the CoPs sit at the sole
+    centres, where no foot rolls."""
+    box = spec.sole_contact_box()
+    walk = SyntheticWalk(tilt=tuple(math.radians(a) for a in tilt_deg))
+    corners = np.array([box[1], box[2], box[0], box[3]])  # left at its front-right, right at its back-left
+
+    def cops(t):
+        return corners if t < walk.start else np.zeros(4)
+
+    errors, believed, true, touchdowns, *_ = _run(walk, cops=cops)
+    assert np.abs(errors).max() < 1e-9
+    np.testing.assert_allclose(believed, true, atol=1e-9)
+    assert touchdowns == walk.steps
 
 
 def test_with_default_noise_the_filtered_estimate_stays_within_its_bound():

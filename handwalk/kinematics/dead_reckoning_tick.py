@@ -118,9 +118,14 @@ def estimator_tick(t, q, q_imu, gyro, forces, accel, has_accel, cops, has_cops,
         axis_chain_frames(axis[j], sign[j], offsets[j], tip[j], legs, soles_R[j], soles_p[j], axes, origins)
     poses = sole_poses.reshape((2, 12))
     floor = (ground[0], ground[1], ground[2], ground[3])
+    # The feet roll only once the floor is held: in the first stance the
+    # standing soles are laid onto the floor being learnt (step 4), and the
+    # start's settling (the soles meeting a floor of unknown slope, a CoP
+    # flickering to an edge) is no roll about a fixed point.
+    rolls = has_cops and ground_count[0] < 0.0
     p_WT, anchor = place_feet_kernel(R_WT, soles_R, soles_p, was_left, was_right, left, right, k, poses, fixed,
                                      sums.reshape((2, 12)), counts, floor, True, cops.reshape((2, 2)), contact_box,
-                                     edge_margin, has_cops)
+                                     edge_margin, rolls)
 
     # 4. The ground plane: the mean over the first stance (until a foot first
     #    lifts) of the plane through the anchor sole, its normal from this

@@ -63,8 +63,9 @@ class DeadReckoningEstimator(LeafSystem):
     (R_IW (a_WI − g), m/s², the accelerometer; unconnected, the tracker
     predicts a constant velocity); optional ``foot_cops`` (4: each foot's
     CoP x, y in its sole frame, left then right, m; connected, a standing
-    foot rolls about its CoP, :mod:`handwalk.kinematics.dead_reckoning`;
-    unconnected, a standing foot keeps its pose).
+    foot rolls about its CoP once the floor is held (after the first
+    stance), :mod:`handwalk.kinematics.dead_reckoning`; unconnected, a
+    standing foot keeps its pose).
 
     Outputs (held in discrete state, sampled every 1 ms):
     ``torso_pose`` X_WT (12: R row-major, p, m), ``support`` (0 left,
