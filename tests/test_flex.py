@@ -71,3 +71,43 @@ def test_bad_flex_values_name_the_key(tmp_path):
         path.write_text(text)
         with pytest.raises(ScenarioError, match=key):
             load_scenario(path)
+
+
+def _flexible_run(stiffness: float, feedback: bool, num_steps: int = 4) -> dict:
+    """fixed_hand_flexible (the right hand fixed in world, stepping in place)
+    with its hips' stiffness set, cut to ``num_steps`` steps and run 0.4 s
+    past the last planned touchdown; its metrics (ground truth)."""
+    import dataclasses
+
+    from handwalk.model.robot import diagrams_dir
+    from handwalk.scenarios.run import run_scenario
+    from handwalk.scenarios.schema import load_scenario
+
+    s = load_scenario(diagrams_dir() / "fixed_hand_flexible.yaml")
+    w = dataclasses.replace(s.walking, num_steps=num_steps)
+    flex = dataclasses.replace(s.model_error.flex, stiffness=stiffness)
+    s = dataclasses.replace(
+        s, walking=w, duration_s=w.start_s + num_steps * w.period_s + 0.4,
+        model_error=dataclasses.replace(s.model_error, flex=flex),
+        compensator=dataclasses.replace(s.compensator, feedback=feedback),
+    )
+    return run_scenario(s, out_dir=None, record=False).metrics
+
+
+@pytest.mark.parametrize("stiffness", [6000.0, 10000.0])
+def test_the_feedback_walks_the_flexible_robot_within_the_papers_oscillation(stiffness):
+    """Hips that give 6000 or 10000 N·m/rad, which the encoders do not see:
+    with the feedback every planned step is taken, without a fall, and the
+    fixed hand's ground-truth oscillation stays within the paper's 30 mm
+    (Sec. 7.1: 20-30 mm on the real H7, whose links are not rigid)."""
+    m = _flexible_run(stiffness, feedback=True)
+    assert m["fell"] is False and m["steps"] == 4
+    assert m["hand_error_mm"]["right"]["p2p"] <= 30.0, m["hand_error_mm"]["right"]
+
+
+def test_without_the_feedback_the_flexible_robot_falls():
+    """The same robot at the shipped 6000 N·m/rad with the feedback off
+    falls within its four steps: the hips' give, unseen by the encoders,
+    is what the sensor feedback is for."""
+    m = _flexible_run(6000.0, feedback=False)
+    assert m["fell"] is True
