@@ -56,3 +56,31 @@ def test_arm_chain_is_drakes_forward_kinematics_to_1e_9(side):
         X = plant.CalcRelativeTransform(ctx, torso, tcp)
         np.testing.assert_allclose(p[k], X.translation(), rtol=0.0, atol=1e-9)
         np.testing.assert_allclose(R[k], X.rotation().matrix(), rtol=0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("side", ["l", "r"])
+def test_hand_marker_in_torso_is_drakes_forward_kinematics_to_1e_9(side):
+    """p_TM of the hand marker (vision.head_geometry, through the arm's
+    compiled chain) is Drake's X_T,{side}_hand · P_HM on the nominal
+    MultibodyPlant to 1e-9 m, over seeded random whole-body postures (the
+    other joints must not matter): the same product of rigid transforms,
+    apart by rounding alone."""
+    from handwalk.model import robot, spec
+    from handwalk.model.plant import make_nominal_model
+    from handwalk.vision.head_geometry import P_HM, hand_marker_in_torso
+
+    nominal = make_nominal_model()
+    plant, model = nominal.plant, nominal.model
+    ctx = plant.CreateDefaultContext()
+    torso = plant.GetFrameByName(spec.ROOT_LINK, model)
+    hand = plant.GetFrameByName(f"{side}_hand", model)
+    rng = np.random.default_rng(77 if side == "l" else 78)
+    lower = np.array([j.lower for j in (spec.JOINT_BY_NAME[n] for n in spec.ACTUATED_JOINTS)])
+    upper = np.array([j.upper for j in (spec.JOINT_BY_NAME[n] for n in spec.ACTUATED_JOINTS)])
+    for _ in range(50):
+        joints = rng.uniform(lower, upper)
+        q = plant.GetPositions(ctx)
+        q[nominal.index.q_joint] = joints
+        plant.SetPositions(ctx, q)
+        expected = plant.CalcRelativeTransform(ctx, torso, hand) @ P_HM
+        np.testing.assert_allclose(hand_marker_in_torso(joints, side), expected, rtol=0.0, atol=1e-9)

@@ -21,18 +21,13 @@ def short_reach():
 def _marker_depths_m(result) -> dict:
     """The hand's and the target marker's depth (m) in the left camera's
     frame at the end of the run, from the simulated plant (ground truth)."""
-    from handwalk.scenarios.reaching import OBJECT_BODY, P_HM, table_and_target
-    from handwalk.scenarios.reaching_world import target_marker_offset
+    from handwalk.scenarios.reaching import markers_in_left_camera, table_and_target
 
     plant, model = result.built.robot.plant, result.built.robot.model
-    context = plant.GetMyContextFromRoot(result.context)
-    X_WL = plant.GetFrameByName("left_camera", model).CalcPoseInWorld(context)
     cfg = result.built.scenario.reaching
-    side = cfg.side
-    hand = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(f"{side}_hand", model)) @ P_HM
-    obj = plant.GetBodyByName(OBJECT_BODY, plant.GetModelInstanceByName(OBJECT_BODY))
-    target = plant.EvalBodyPoseInWorld(context, obj) @ target_marker_offset(table_and_target(cfg))
-    return {name: float((X_WL.inverse() @ p_WM)[2]) for name, p_WM in (("hand", hand), ("target", target))}
+    p_LM = markers_in_left_camera(plant, plant.GetMyContextFromRoot(result.context), model, cfg.side,
+                                  table_and_target(cfg))
+    return {name: float(p[2]) for name, p in p_LM.items()}
 
 
 def test_first_half_second_tracks_both_markers_and_leads_the_hand_to_the_target(short_reach):

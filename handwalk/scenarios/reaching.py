@@ -206,6 +206,17 @@ def reaching_task_metrics(scenario, built, context, series: dict) -> dict:
     return {k: v for k, v in out.items() if v is not None}
 
 
+def markers_in_left_camera(plant, plant_context, model, side: str, world: TableAndTarget) -> dict:
+    """The hand's and the target's marker positions p_LM (m) in the left
+    camera's frame L, ground truth from the plant's kinematics in
+    ``plant_context``: {"hand": p_LM, "target": p_LM}."""
+    X_LW = plant.GetFrameByName("left_camera", model).CalcPoseInWorld(plant_context).inverse()
+    hand = plant.GetBodyByName(f"{side}_hand", model)
+    obj = plant.GetBodyByName(OBJECT_BODY, plant.GetModelInstanceByName(OBJECT_BODY))
+    return {name: X_LW @ (plant.EvalBodyPoseInWorld(plant_context, body) @ p_BM)
+            for name, body, p_BM in (("hand", hand, P_HM), ("target", obj, target_marker_offset(world)))}
+
+
 def _triangulation_errors(built, context, world: TableAndTarget, side: str) -> dict:
     """RMS and max of |estimate − truth| (mm) of each marker over the frames
     in which it was seen, the truth from Drake's kinematics of the logged
@@ -217,16 +228,11 @@ def _triangulation_errors(built, context, world: TableAndTarget, side: str) -> d
     t_m, m = marker_log.sample_times(), marker_log.data().T
     scratch = plant.CreateDefaultContext()
     scratch.SetTimeStateAndParametersFrom(plant.GetMyContextFromRoot(context))
-    frame_L = plant.GetFrameByName("left_camera", built.robot.model)
-    hand = plant.GetBodyByName(f"{side}_hand", built.robot.model)
-    obj = plant.GetBodyByName(OBJECT_BODY, plant.GetModelInstanceByName(OBJECT_BODY))
-    p_OM = target_marker_offset(world)
     errors = {"hand": [], "target": []}
     counted = {"hand": set(), "target": set()}  # the frames' time stamps (µs)
     nq = plant.num_positions()
     for k in range(len(t_m)):
-        for name, age_col, cols, body, p_BM in (("hand", 6, slice(0, 3), hand, P_HM),
-                                                 ("target", 7, slice(3, 6), obj, p_OM)):
+        for name, age_col, cols in (("hand", 6, slice(0, 3)), ("target", 7, slice(3, 6))):
             age = m[k, age_col]
             # Each frame once, at the first log sample after it: its age is
             # under a log period, or a period exactly when the frame fell on
@@ -241,8 +247,7 @@ def _triangulation_errors(built, context, world: TableAndTarget, side: str) -> d
             counted[name].add(stamp)
             i = int(np.argmin(np.abs(t_state - t_frame)))
             plant.SetPositions(scratch, x[i, :nq])
-            X_WL = frame_L.CalcPoseInWorld(scratch)
-            p_LM = X_WL.inverse() @ (plant.EvalBodyPoseInWorld(scratch, body) @ p_BM)
+            p_LM = markers_in_left_camera(plant, scratch, built.robot.model, side, world)[name]
             errors[name].append(np.linalg.norm(m[k, cols] - p_LM))
     out = {}
     for name, e in errors.items():

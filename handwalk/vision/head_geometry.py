@@ -2,9 +2,11 @@
 angles alone: the body's geometry that tells the hand marker apart
 (paper Sec. 7.4).
 
-Poses are in the torso frame T, from the numpy kinematic tree
+Poses are in the torso frame T: the cameras' from the numpy kinematic tree
 (:func:`handwalk.kinematics.chain.robot_tree`) and the camera frames of
-:mod:`handwalk.model.spec`; nothing here reads the simulated plant.
+:mod:`handwalk.model.spec`, the hand marker's through the arm's compiled
+chain (:class:`handwalk.kinematics.chain.AxisChain`); nothing here reads the
+simulated plant.
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ import functools
 
 import numpy as np
 
-from handwalk.kinematics.chain import robot_tree, rpy_matrix
+from handwalk.kinematics.chain import AxisChain, Chain, robot_tree, rpy_matrix
+from handwalk.model import robot as robot_model
 from handwalk.model import spec
 
 #: The hand marker's centre in the hand link frame H (m): on the face of the
@@ -33,26 +36,33 @@ def _frame_in_link(name: str) -> np.ndarray:
 
 
 @functools.cache
-def _indices() -> tuple[int, dict[str, int]]:
-    names = robot_tree().names
-    return names.index("head"), {s: names.index(f"{s}_hand") for s in spec.SIDES}
+def _head_index() -> int:
+    return robot_tree().names.index("head")
 
 
 def camera_poses_in_torso(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """X_TL and X_TR ``(4, 4)``: the left and right camera frames in the
     torso frame, for joint angles ``joints`` (30, actuator order, rad)."""
     R, p = robot_tree().link_poses(np.eye(3), np.zeros(3), joints)
-    head, _ = _indices()
+    head = _head_index()
     X_THd = np.eye(4)
     X_THd[:3, :3], X_THd[:3, 3] = R[head], p[head]
     return X_THd @ _frame_in_link("left_camera"), X_THd @ _frame_in_link("right_camera")
 
 
+@functools.cache
+def _hand_chain(side: str) -> AxisChain:
+    """The compiled chain from the torso to the ``side`` hand link."""
+    return AxisChain.of(Chain.between(spec.ROOT_LINK, f"{side}_hand"))
+
+
 def hand_marker_in_torso(joints: np.ndarray, side: str) -> np.ndarray:
-    """p_TM ``(3,)``: the hand marker's centre in the torso frame (m)."""
-    R, p = robot_tree().link_poses(np.eye(3), np.zeros(3), joints)
-    _, hands = _indices()
-    return p[hands[side]] + R[hands[side]] @ P_HM
+    """p_TM ``(3,)``: the hand marker's centre in the torso frame (m), for
+    joint angles ``joints`` (30, actuator order, rad), through the arm's
+    chain alone (the neck aims at it every tick while the marker is out of
+    view; the whole tree would cost a hundred times more)."""
+    R_TH, p_TH = _hand_chain(side).forward_one(np.asarray(joints, dtype=float)[robot_model.ARM[side]])
+    return p_TH + R_TH @ P_HM
 
 
 def stereo_baseline_pose() -> np.ndarray:
