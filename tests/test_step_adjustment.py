@@ -240,3 +240,49 @@ def test_not_inward_drops_only_the_part_toward_the_stance_foot(yaw):
             assert fwd(out) == pytest.approx(fwd(move), abs=1e-15)
             expected = lat(move) if outward * lat(move) >= 0.0 else 0.0
             assert lat(out) == pytest.approx(expected, abs=1e-15)
+
+
+@pytest.mark.parametrize("first", ["r", "l"])
+def test_a_landing_is_not_moved_once_its_foot_stands(first):
+    """The StepAdjustment system, a step's plan started without error, its
+    foot lifted, then a capture-point error that asks for a move: with the
+    estimator reading the swinging foot in the air (contact 0) the plan
+    passed on is re-planned in flight; reading it loaded after its lift-off
+    (an early touchdown) the plan stays the source's, whatever the error,
+    since moving the landing would drag a standing foot. Before the lift-off
+    a loaded foot is the foot about to swing, and its step is moved."""
+    from pydrake.common.value import Value
+    from pydrake.systems.analysis import Simulator
+
+    from handwalk.systems.step_adjustment import StepAdjustment
+
+    source = _in_place(first=first)[2]
+    step = source.steps[0]
+    k = 0 if step.side == "l" else 1
+    big = (-0.08, 0.06 if step.side == "l" else -0.06)  # outward, beyond the deadband
+
+    def passed_on(t_now: float, swing_foot_stands: bool):
+        # Ticks of 1 ms from the plan's start with no error (nothing moves),
+        # the swing foot read as it is at t_now; then 2 ms of the error.
+        system = StepAdjustment(source)
+        context = system.CreateDefaultContext()
+        context.SetTime(source.t_start)
+        system.GetInputPort("step_plan").FixValue(context, Value[object](source))
+        system.GetInputPort("capture_point_error").FixValue(context, [0.0, 0.0])
+        contact = [1.0, 1.0]
+        if t_now >= step.t_lift and not swing_foot_stands:
+            contact[k] = 0.0
+        system.GetInputPort("foot_contact").FixValue(context, contact)
+        simulator = Simulator(system, context)
+        simulator.AdvanceTo(t_now - 0.002)
+        assert system.GetOutputPort("step_plan").Eval(context) == source
+        system.GetInputPort("capture_point_error").FixValue(context, list(big))
+        simulator.AdvanceTo(t_now)
+        return system.GetOutputPort("step_plan").Eval(context)
+
+    t_air = 0.5 * (step.t_lift + step.t_touchdown)
+    moved = passed_on(t_air, swing_foot_stands=False)
+    assert moved.in_flight and (moved.steps[0].x, moved.steps[0].y) != (step.x, step.y)
+    assert passed_on(t_air, swing_foot_stands=True) == source
+    before = passed_on(step.t_lift - 0.05, swing_foot_stands=True)
+    assert before != source and not before.in_flight

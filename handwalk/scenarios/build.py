@@ -222,6 +222,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
             compensator.GetOutputPort("capture_point_error"),
             walking_systems["step_adjustment"].GetInputPort("capture_point_error"),
         )
+        builder.Connect(estimator.GetOutputPort("contact"), walking_systems["step_adjustment"].GetInputPort("foot_contact"))
     builder.Connect(hand_command, compensator.GetInputPort("desired_hand_poses"))
     if "planner" in walking_systems:
         builder.Connect(estimator.GetOutputPort("torso_pose"), walking_systems["planner"].torso_input())

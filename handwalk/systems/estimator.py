@@ -82,6 +82,9 @@ class DeadReckoningEstimator(LeafSystem):
     a foot rolling on its toes under load cannot tilt it: a planar floor.
 
     ``torso_velocity``: v_WT (3, m/s) of the tracked torso position.
+    ``contact`` (2): 1 for a foot that stands (its normal force rose above
+    the touchdown force and has not fallen below the lift-off force), else
+    0; left, right.
 
     ``position_gains``: (α, β) of the torso position's tracker
     (:func:`handwalk.walking.filters.alpha_beta_gains`); (1, 1) passes the
@@ -176,6 +179,7 @@ class DeadReckoningEstimator(LeafSystem):
         self.DeclareStateOutputPort("touchdowns", self._touchdowns)
         self.DeclareStateOutputPort("attitude", self._attitude)
         self.DeclareStateOutputPort("ground_plane", self._ground)
+        self.DeclareStateOutputPort("contact", self._contact)
 
     @staticmethod
     def _footprints_of(poses) -> list[float]:

@@ -9,6 +9,11 @@ push during the step) passes on the step's plan adjusted again, re-timed to
 start then: before the lift-off it moves the foot about to swing, in the
 air it moves the swinging foot's landing. The pattern generator regenerates
 on the adjusted plan as on any new plan.
+
+A landing is moved only while its foot is in the air. Once the estimator
+reads the swinging foot loaded after its lift-off (it touched down early,
+on ground a roll or a tilt brought up, or it never left), its landing is
+where it stands: a move then would drag a loaded foot along the ground.
 """
 
 from __future__ import annotations
@@ -53,6 +58,9 @@ class StepAdjustment(LeafSystem):
     step_plan (abstract): the footstep source's :class:`StepPlan`.
     capture_point_error: ξ_e (x, y), world (m): the estimated less the
         planned capture point, from the compensator (sensors only).
+    foot_contact (optional): the estimator's ``contact`` (2: 1 for a foot
+        that stands; left, right). Unconnected, a landing is moved until
+        the plan's touchdown time whatever the foot does.
 
     Outputs
     -------
@@ -68,6 +76,7 @@ class StepAdjustment(LeafSystem):
         self._limits = limits
         self._source = self.DeclareAbstractInputPort("step_plan", Value[object](initial_plan))
         self._error = self.DeclareVectorInputPort("capture_point_error", 2)
+        self._contact = self.DeclareVectorInputPort("foot_contact", 2)
         self._memory = self.DeclareAbstractState(Value[object](AdjustmentMemory(initial_plan, initial_plan)))
         ticket = {self.abstract_state_ticket(self._memory)}
         self.DeclareAbstractOutputPort(
@@ -94,6 +103,8 @@ class StepAdjustment(LeafSystem):
             # returns here, before reading the compensator.
             if not readjustable(source, context.get_time(), READJUST_MARGIN_S):
                 return EventStatus.DidNothing()
+            if self._landed(context, source):
+                return EventStatus.DidNothing()
             held = held_error(memory.held_error, tuple(self._error.Eval(context).tolist()))
             if held == memory.held_error:
                 return EventStatus.DidNothing()  # no new peak: the step is placed for it already
@@ -117,6 +128,14 @@ class StepAdjustment(LeafSystem):
                                                memory.foot_shift, walk_shift, error),
                        walk, adjustments + int(moved))
         return EventStatus.Succeeded()
+
+    def _landed(self, context, source: StepPlan) -> bool:
+        """Whether the step's swing foot stands after its lift-off time, as
+        the estimator reads its load."""
+        step = source.steps[0]
+        if context.get_time() < step.t_lift or not self._contact.HasValue(context):
+            return False
+        return self._contact.Eval(context)[0 if step.side == "l" else 1] > 0.5
 
     def _remember(self, state, memory: AdjustmentMemory, walk_shift, adjustments: int) -> None:
         state.get_mutable_abstract_state(self._memory).set_value(memory)
