@@ -231,6 +231,9 @@ def _triangulation_errors(built, context, world: TableAndTarget, side: str) -> d
     errors = {"hand": [], "target": []}
     counted = {"hand": set(), "target": set()}  # the frames' time stamps (µs)
     nq = plant.num_positions()
+    # Both markers of a frame are placed from one log sample: its kinematics
+    # once, for the sample last placed.
+    placed_at, placed = None, None
     for k in range(len(t_m)):
         for name, age_col, cols in (("hand", 6, slice(0, 3)), ("target", 7, slice(3, 6))):
             age = m[k, age_col]
@@ -246,9 +249,10 @@ def _triangulation_errors(built, context, world: TableAndTarget, side: str) -> d
                 continue
             counted[name].add(stamp)
             i = int(np.argmin(np.abs(t_state - t_frame)))
-            plant.SetPositions(scratch, x[i, :nq])
-            p_LM = markers_in_left_camera(plant, scratch, built.robot.model, side, world)[name]
-            errors[name].append(np.linalg.norm(m[k, cols] - p_LM))
+            if i != placed_at:
+                plant.SetPositions(scratch, x[i, :nq])
+                placed_at, placed = i, markers_in_left_camera(plant, scratch, built.robot.model, side, world)
+            errors[name].append(np.linalg.norm(m[k, cols] - placed[name]))
     out = {}
     for name, e in errors.items():
         if e:
