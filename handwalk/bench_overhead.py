@@ -16,6 +16,16 @@ over the repeats of each turn's ratio), with the medians of each; the same
 ratio in this thread's CPU time, which other processes on a loaded machine
 disturb less, comes beside it.
 
+A third Diagram joins the turns: the *plant replaying the scenario*, the
+scenario's own simulated robot and world fed, by C++ trajectory sources,
+the servo targets and torques its plant received at every tick of one
+recorded run. It walks the scenario's walk with no controller, so it splits
+the ratio in two: what the physics of walking costs over standing still
+(replay over plant alone), and what the control costs over that physics
+(scenario over replay). Applied spatial forces (a push, a grasp) are
+abstract values a C++ source cannot replay; the bench names them, and
+reports how far the replay's torso ended from the scenario's.
+
 Where the scenario's time goes comes from one more run of it, built with a
 timer around every callback (output port calc, update and publish events)
 that each Python LeafSystem declares. Each callback's time is its own, less
@@ -39,6 +49,7 @@ that fewer systems, not faster kernels, would remove.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import time
 from collections import defaultdict
@@ -230,6 +241,103 @@ def set_plant_alone_initial_conditions(scenario, robot, posture, root_context) -
         apply_mass_error(plant, ctx, robot.model, err)
 
 
+@dataclasses.dataclass(frozen=True)
+class PlantInputRecording:
+    """What a scenario's simulated plant was given, tick by tick: enough to
+    drive the same plant along the same motion with no controller.
+
+    times: (N,) the plant's update times (s). initial_state: the whole
+    plant's [q; v] at t = 0 (robot and world objects). inputs: for every
+    vector input port of the plant the scenario drives, by port name, the
+    (N, size) values it held at each time. unreplayed: the names of the
+    abstract input ports the scenario drives (applied spatial forces: a push,
+    a grasp), which the replay leaves out (SceneGraph's query port is wired
+    as in the scenario, not recorded).
+    """
+
+    times: np.ndarray
+    initial_state: np.ndarray
+    inputs: dict
+    unreplayed: tuple
+
+
+def record_plant_inputs(scenario, horizon_s: float) -> PlantInputRecording:
+    """Simulates ``scenario`` (no recording) to ``horizon_s`` and keeps the
+    value of each of its plant's driven input ports at every plant update."""
+    from pydrake.systems.framework import EventStatus, PortDataType
+
+    from handwalk.scenarios.build import build_scenario, set_initial_conditions
+
+    built = build_scenario(scenario)
+    plant = built.robot.plant
+    simulator = _simulator(built.diagram, lambda c: set_initial_conditions(built, c))
+    context = plant.GetMyContextFromRoot(simulator.get_context())
+    ports = [plant.get_input_port(i) for i in range(plant.num_input_ports())]
+    geometry = plant.get_geometry_query_input_port().get_index()  # SceneGraph's, not a command
+    driven = [p for p in ports if p.get_index() != geometry and p.HasValue(context)]
+    vector = [p for p in driven if p.get_data_type() == PortDataType.kVectorValued]
+    samples = {p.get_name(): [] for p in vector}
+    times = []
+
+    def keep(root_context):
+        ctx = plant.GetMyContextFromRoot(root_context)
+        t = root_context.get_time()
+        if times and t <= times[-1]:  # the initial publish and the first step share t = 0
+            return EventStatus.DidNothing()
+        times.append(t)
+        for port in vector:
+            samples[port.get_name()].append(port.Eval(ctx).copy())
+        return EventStatus.Succeeded()
+
+    initial_state = plant.GetPositionsAndVelocities(context).copy()
+    keep(simulator.get_context())
+    simulator.set_monitor(keep)
+    simulator.AdvanceTo(horizon_s)
+    return PlantInputRecording(
+        times=np.asarray(times), initial_state=initial_state,
+        inputs={name: np.asarray(values) for name, values in samples.items()},
+        unreplayed=tuple(p.get_name() for p in driven if p.get_data_type() != PortDataType.kVectorValued),
+    )
+
+
+def build_plant_replay(scenario, posture, recording: PlantInputRecording):
+    """The *plant replaying the scenario*: the scenario's own simulated robot
+    and world, each recorded input port fed its recorded values (held
+    between ticks) by Drake's C++ trajectory sources, nothing else: the
+    physics of the scenario's motion, with no controller, sensor or logger.
+    Returns the Diagram and the SimulatedRobot."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from handwalk.scenarios.build import add_scenario_plant
+
+    builder = DiagramBuilder()
+    robot = add_scenario_plant(builder, scenario, posture)
+    times = recording.times
+    if times.size < 2:
+        raise ValueError("a replay needs at least two recorded ticks")
+    for name, values in recording.inputs.items():
+        source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, values.T)))
+        source.set_name(f"replay_{name}")
+        builder.Connect(source.get_output_port(), robot.plant.GetInputPort(name))
+    diagram = builder.Build()
+    diagram.set_name(f"{scenario.name}_plant_replay")
+    return diagram, robot
+
+
+def set_plant_replay_initial_conditions(scenario, robot, recording: PlantInputRecording, root_context) -> None:
+    """The replay's plant in the scenario's initial state and mass error."""
+    from handwalk.model.plant import apply_mass_error
+
+    plant = robot.plant
+    ctx = plant.GetMyMutableContextFromRoot(root_context)
+    plant.SetPositionsAndVelocities(ctx, recording.initial_state)
+    err = scenario.model_error
+    if err.mass_scale != 1.0 or any(err.com_offset) or err.torso_mass_kg > 0.0:
+        apply_mass_error(plant, ctx, robot.model, err)
+
+
 def _simulator(diagram, initialize):
     """An initialized Simulator of ``diagram``; ``initialize(root_context)``
     sets the initial conditions first."""
@@ -266,24 +374,38 @@ def _alternate(simulators: dict, horizon_s: float, chunk_s: float) -> tuple[dict
     return walls, cpus
 
 
-def plant_alone_and_scenario(scenario, posture, horizon_s: float, chunk_s: float = CHUNK_S) -> dict:
-    """One turn: the plant alone and the whole scenario (no recording)
-    simulated to ``horizon_s`` in alternation, ``chunk_s`` simulated seconds
-    at a time, so that both see the machine in the same state. Returns the
-    wall seconds per simulated second of each and the compensator's median
-    tick (µs)."""
+def plant_alone_and_scenario(scenario, posture, horizon_s: float, chunk_s: float = CHUNK_S,
+                             recording: PlantInputRecording | None = None) -> dict:
+    """One turn: the plant alone, the whole scenario (no recording) and,
+    given ``recording``, the plant replaying it, simulated to ``horizon_s``
+    in alternation, ``chunk_s`` simulated seconds at a time, so that all see
+    the machine in the same state. Returns the wall (and CPU) seconds per
+    simulated second of each, the compensator's median tick (µs) and, with a
+    replay, how far its torso ended from the scenario's (m)."""
     from handwalk.scenarios import metrics as M
     from handwalk.scenarios.build import build_scenario, set_initial_conditions
 
     diagram, robot = build_plant_alone(scenario, posture)
-    plant = _simulator(diagram, lambda c: set_plant_alone_initial_conditions(scenario, robot, posture, c))
+    simulators = {"plant": _simulator(diagram, lambda c: set_plant_alone_initial_conditions(scenario, robot, posture, c))}
     built = build_scenario(scenario)
-    full = _simulator(built.diagram, lambda c: set_initial_conditions(built, c))
-    walls, cpus = _alternate({"plant": plant, "scenario": full}, horizon_s, chunk_s)
+    simulators["scenario"] = _simulator(built.diagram, lambda c: set_initial_conditions(built, c))
+    if recording is not None:
+        replay_diagram, replay_robot = build_plant_replay(scenario, posture, recording)
+        simulators["replay"] = _simulator(
+            replay_diagram, lambda c: set_plant_replay_initial_conditions(scenario, replay_robot, recording, c))
+    walls, cpus = _alternate(simulators, horizon_s, chunk_s)
     histogram = built.timers["compensator"].counts
-    return {"plant_s_per_s": walls["plant"] / horizon_s, "scenario_s_per_s": walls["scenario"] / horizon_s,
-            "plant_cpu_s_per_s": cpus["plant"] / horizon_s, "scenario_cpu_s_per_s": cpus["scenario"] / horizon_s,
-            "compensator_tick_us": M.tick_stats(histogram)["median"]}
+    out = {f"{key}_s_per_s": walls[key] / horizon_s for key in simulators}
+    out.update({f"{key}_cpu_s_per_s": cpus[key] / horizon_s for key in simulators})
+    out["compensator_tick_us"] = M.tick_stats(histogram)["median"]
+    if recording is not None:
+        def torso(r, sim):
+            q = r.plant.GetPositions(r.plant.GetMyContextFromRoot(sim.get_context()))
+            return q[r.index.q_base[4:]]
+
+        out["replay_torso_gap_m"] = float(np.linalg.norm(
+            torso(replay_robot, simulators["replay"]) - torso(built.robot, simulators["scenario"])))
+    return out
 
 
 def python_call_floor(scenario, posture, python_calls: int, repeats: int, horizon_s: float = FLOOR_HORIZON_S,
@@ -370,14 +492,19 @@ def overhead_bench(repeats: int = 3, names=None, horizon_s: float | None = None,
         scenario = load_scenario(diagrams_dir() / f"{name}.yaml")
         horizon = scenario.duration_s if horizon_s is None else min(horizon_s, scenario.duration_s)
         posture = initial_posture_of(scenario)
+        recording = record_plant_inputs(scenario, horizon)
         runs = []
         for _ in range(repeats):
-            turn = plant_alone_and_scenario(scenario, posture, horizon)
-            plant, full = turn["plant_s_per_s"], turn["scenario_s_per_s"]
+            turn = plant_alone_and_scenario(scenario, posture, horizon, recording=recording)
+            plant, full, replay = turn["plant_s_per_s"], turn["scenario_s_per_s"], turn["replay_s_per_s"]
             runs.append({"plant_s_per_s": round(plant, 4), "scenario_s_per_s": round(full, 4),
                          "ratio": round(full / plant, 3),
                          # CPU time (this thread's): less sensitive than wall time to other processes.
                          "cpu_ratio": round(turn["scenario_cpu_s_per_s"] / turn["plant_cpu_s_per_s"], 3),
+                         "replay_s_per_s": round(replay, 4),
+                         "replay_over_plant": round(replay / plant, 3),
+                         "ratio_to_replay": round(full / replay, 3),
+                         "replay_torso_gap_m": turn["replay_torso_gap_m"],
                          "compensator_tick_us": turn["compensator_tick_us"],
                          "load_average_1min": round(os.getloadavg()[0], 2)})
         plant_med = float(np.median([r["plant_s_per_s"] for r in runs]))
@@ -391,6 +518,15 @@ def overhead_bench(repeats: int = 3, names=None, horizon_s: float | None = None,
             "scenario_s_per_s": round(float(np.median([r["scenario_s_per_s"] for r in runs])), 4),
             "ratio": round(float(np.median([r["ratio"] for r in runs])), 3),
             "cpu_ratio": round(float(np.median([r["cpu_ratio"] for r in runs])), 3),
+            # The plant replaying the scenario: the physics of its motion.
+            "replay": {
+                "s_per_s": round(float(np.median([r["replay_s_per_s"] for r in runs])), 4),
+                "over_plant_alone": round(float(np.median([r["replay_over_plant"] for r in runs])), 3),
+                "scenario_over_replay": round(float(np.median([r["ratio_to_replay"] for r in runs])), 3),
+                "torso_gap_m_max": float(max(r["replay_torso_gap_m"] for r in runs)),
+                "inputs": sorted(recording.inputs),
+                "not_replayed": list(recording.unreplayed),
+            },
             "compensator_tick_us": round(tick_med, 1),
             "plant_step_us": round(step_us, 1),
             "tick_over_plant_step": round(tick_med / step_us, 3),
@@ -434,6 +570,14 @@ def overhead_report(overhead: dict) -> str:
         )
         if "cpu_ratio" in r:
             lines.append(f"  the same ratio in CPU time: {r['cpu_ratio']:.2f}")
+        rp = r.get("replay")
+        if rp:
+            left_out = f"; not replayed: {', '.join(rp['not_replayed'])}" if rp["not_replayed"] else ""
+            lines.append(
+                f"  the plant replaying the scenario {rp['s_per_s']:.3f} s/s: {rp['over_plant_alone']:.2f} x the plant "
+                f"alone; the scenario over it {rp['scenario_over_replay']:.2f} (its torso ended within "
+                f"{1e3 * rp['torso_gap_m_max']:.2g} mm of the scenario's{left_out})"
+            )
         lines.append(
             f"  compensator tick {r['compensator_tick_us']:.0f} us over the plant's step "
             f"{r['plant_step_us']:.0f} us: {r['tick_over_plant_step']:.2f} (target <= 0.1)"

@@ -19,8 +19,11 @@ from handwalk.bench_overhead import (
     CallbackTimer,
     _simulate,
     build_plant_alone,
+    build_plant_replay,
     initial_posture_of,
+    record_plant_inputs,
     set_plant_alone_initial_conditions,
+    set_plant_replay_initial_conditions,
     shipped_scenarios_without_cameras,
     timed_callbacks,
 )
@@ -56,6 +59,38 @@ def test_the_plant_alone_has_no_controllers_and_holds_the_posture(name, gain_sca
         kp = actuator.get_controller_gains().p
         sag = gravity[actuator.joint().velocity_start()] / kp
         assert joints[k] - posture.joints[k] == pytest.approx(sag, rel=0.02, abs=1e-5), actuator.joint().name()
+
+
+@pytest.mark.parametrize("name", ["walk_forward", "guided_walk"])
+def test_the_plant_replaying_a_scenario_walks_its_walk_with_no_controller(name):
+    """Fed the servo targets and torques its plant got at every tick, the
+    scenario's robot (and the guided walk's person) moves as it did in the
+    scenario: the same computation on the same inputs, so the same state to
+    rounding, as the robot starts its walk. The replay is C++ alone."""
+    from handwalk.scenarios.build import build_scenario, set_initial_conditions
+
+    scenario = load_scenario(diagrams_dir() / f"{name}.yaml")
+    horizon = 1.6
+    recording = record_plant_inputs(scenario, horizon)
+    assert recording.times.size == round(horizon / 1e-3) + 1 and recording.times[0] == 0.0
+    assert {"h7_desired_state", "h7_actuation"} <= set(recording.inputs)
+    assert recording.unreplayed == ()  # neither scenario pushes or grasps
+    posture = initial_posture_of(scenario)
+    diagram, robot = build_plant_replay(scenario, posture, recording)
+    assert all(type(s).__module__.startswith("pydrake") for s in diagram.GetSystems())
+    _, replay_context = _simulate(
+        diagram, lambda c: set_plant_replay_initial_conditions(scenario, robot, recording, c), horizon)
+    built = build_scenario(scenario)
+    _, context = _simulate(built.diagram, lambda c: set_initial_conditions(built, c), horizon)
+
+    def state(r, root):
+        return r.plant.GetPositionsAndVelocities(r.plant.GetMyContextFromRoot(root))
+
+    x_scenario = state(built.robot, context)
+    np.testing.assert_allclose(state(robot, replay_context), x_scenario, rtol=0.0, atol=1e-9)
+    # It moved: the desired state the servos were given changed by centimetres.
+    desired = recording.inputs["h7_desired_state"]
+    assert np.abs(desired - desired[0]).max() > 0.01
 
 
 def test_callback_times_are_exclusive_and_add_up(monkeypatch):
@@ -170,6 +205,9 @@ def test_the_report_states_each_ratio_its_two_times_and_every_part_of_the_breakd
         "fixed_hand": {
             "horizon_s": 2.0, "repeats": 3, "plant_s_per_s": 0.5432, "scenario_s_per_s": 1.6789, "ratio": 3.091, "cpu_ratio": 2.876,
             "compensator_tick_us": 133.0, "plant_step_us": 543.2, "tick_over_plant_step": 0.246,
+            "replay": {"s_per_s": 0.6123, "over_plant_alone": 1.127, "scenario_over_replay": 2.742,
+                       "torso_gap_m_max": 0.0, "inputs": ["h7_actuation", "h7_desired_state"],
+                       "not_replayed": ["applied_spatial_force"]},
             "runs": [{"load_average_1min": 1.5}, {"load_average_1min": 2.5}],
             "breakdown": {"instrumented_s_per_s": 1.5, "python_share": 0.23, "systems": systems,
                           "remainder_less_plant_alone_s_per_s": 0.6068},
@@ -182,6 +220,8 @@ def test_the_report_states_each_ratio_its_two_times_and_every_part_of_the_breakd
     head = next(line for line in text.splitlines() if line.startswith("fixed_hand:"))
     assert "plant alone 0.543 s/s" in head and "scenario 1.679 s/s" in head and "ratio 3.09" in head
     assert "load average 1.5-2.5" in head and "the same ratio in CPU time: 2.88" in text
+    assert ("the plant replaying the scenario 0.612 s/s: 1.13 x the plant alone; the scenario over it 2.74"
+            in text and "not replayed: applied_spatial_force" in text)
     assert "0.25 (target <= 0.1)" in text and "Python systems 23 %" in text and "0.6068 s/s" in text
     for label, row in systems.items():
         line = next(line for line in text.splitlines() if line.strip().startswith(label))

@@ -91,6 +91,20 @@ class BuiltScenario:
     timers: dict = dataclasses.field(default_factory=dict)
 
 
+def add_scenario_plant(builder: DiagramBuilder, scenario: Scenario, posture: InitialPosture,
+                       people: list | None = None) -> SimulatedRobot:
+    """Adds the simulated robot of ``scenario`` to ``builder``: its model
+    error, ground and world objects, and the guided walk's person (appended
+    to ``people``). Nothing that reads or drives it."""
+    tilt = tuple(math.radians(a) for a in scenario.ground_tilt_deg)
+    add_world = _world_adder(scenario, posture)
+    if scenario.guided is not None:
+        add_world = person_adder(scenario.guided, posture.hand_poses, [] if people is None else people,
+                                 then=add_world)
+    return add_simulated_robot(builder, scenario.model_error, ground_tilt_rad=tilt, add_world=add_world,
+                               ground_friction=scenario.ground_friction)
+
+
 def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_command=None) -> BuiltScenario:
     """Builds the Diagram of ``scenario``. With ``meshcat``, a visualizer is
     added for recording; without, no Meshcat server is touched.
@@ -101,14 +115,9 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
     poses (24, world), for a live operator or a test's command stream.
     """
     builder = DiagramBuilder()
-    tilt = tuple(math.radians(a) for a in scenario.ground_tilt_deg)
     posture = initial_posture()
     people = []  # the guided walk's person, added with the world
-    add_world = _world_adder(scenario, posture)
-    if scenario.guided is not None:
-        add_world = person_adder(scenario.guided, posture.hand_poses, people, then=add_world)
-    robot = add_simulated_robot(builder, scenario.model_error, ground_tilt_rad=tilt, add_world=add_world,
-                                ground_friction=scenario.ground_friction)
+    robot = add_scenario_plant(builder, scenario, posture, people)
     plant = robot.plant
 
     noise = SensorNoise(**dataclasses.asdict(scenario.sensor_noise))
@@ -162,6 +171,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
         reference = standing.get_output_port()
 
     # On a tilted floor the robot starts upright with its soles flat on it.
+    tilt = tuple(math.radians(a) for a in scenario.ground_tilt_deg)
     ground = _ground_plane(tilt)
     sole_poses = None
     if any(tilt):
