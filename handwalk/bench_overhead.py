@@ -120,14 +120,10 @@ class CallbackTimer:
 def timed_callbacks(timer: CallbackTimer):
     """While open, every Python LeafSystem built declares its callbacks
     wrapped by ``timer`` (keyed by the system): those of its ports and
-    events, and the calcs of its Python cache entries
-    (:func:`handwalk.systems.cache_entry.declare_python_cache_entry`)."""
+    events."""
     from pydrake.systems.framework import LeafSystem
 
-    from handwalk.systems import cache_entry
-
     originals = {name: getattr(LeafSystem, name) for name in DECLARES_WITH_CALLBACKS if hasattr(LeafSystem, name)}
-    declare_cache = cache_entry.declare_python_cache_entry
 
     def patched(original):
         def declare(self, *args, **kwargs):
@@ -137,18 +133,13 @@ def timed_callbacks(timer: CallbackTimer):
 
         return declare
 
-    def timed_cache(system, description, calc, prerequisites):
-        return declare_cache(system, description, timer.wrap(system, calc), prerequisites)
-
     for name, original in originals.items():
         setattr(LeafSystem, name, patched(original))
-    cache_entry.declare_python_cache_entry = timed_cache
     try:
         yield timer
     finally:
         for name, original in originals.items():
             setattr(LeafSystem, name, original)
-        cache_entry.declare_python_cache_entry = declare_cache
 
 
 def _is_callback(value) -> bool:

@@ -162,11 +162,11 @@ def test_the_python_call_floor_adds_that_many_calls_a_tick_and_nothing_else(call
         robot.plant.GetPositionsAndVelocities(robot.plant.GetMyContextFromRoot(context)))
 
 
-def test_the_timer_counts_cache_entry_calcs_and_the_measured_zmp_reads_once_a_tick():
-    """A Python cache entry's calc counts as a call (the Python-call floor's
-    count comes from these counts): the measured ZMP, with both outputs the
-    controllers read and its update, makes four calls a tick, its reading
-    computed once for all three readers (six if each computed its own)."""
+def test_the_measured_zmp_computes_its_reading_once_a_tick_for_every_output_and_its_update():
+    """The measured ZMP's outputs are parts of one reading that its update
+    reads too, split in C++: with both outputs the controllers read and
+    its update, it makes two calls a tick (four if each output called into
+    Python, and as many more if each computed its own reading)."""
     from handwalk.systems.measurement_filters import MeasuredZmp
 
     timer = CallbackTimer()
@@ -182,9 +182,34 @@ def test_the_timer_counts_cache_entry_calcs_and_the_measured_zmp_reads_once_a_ti
     for k in range(ticks):
         context.SetTime(k * 1e-3)
         zmp.GetOutputPort("foot_normal_forces").Eval(context)
+        zmp.GetOutputPort("foot_cops").Eval(context)
         zmp.GetOutputPort("p_WZ_xy").Eval(context)
         context.SetDiscreteState(zmp.EvalUniquePeriodicDiscreteUpdate(context))
-    assert timer.calls[zmp] == 4 * ticks
+    assert timer.calls == {zmp.leaf: 2 * ticks}
+
+
+def test_the_hand_command_filter_computes_its_tick_once_for_its_outputs_and_its_update():
+    """The hand command filter's outputs are parts of one tick that its
+    update reads too, split in C++: two calls a tick, while the command
+    moves (the filter steps) and while it holds."""
+    from handwalk.scenarios.posture import initial_posture
+    from handwalk.systems.hand_commands import HandCommandFilter
+
+    start = initial_posture().hand_poses
+    timer = CallbackTimer()
+    with timed_callbacks(timer):
+        hand_filter = HandCommandFilter(start)
+    context = hand_filter.CreateDefaultContext()
+    ticks = 10
+    for k in range(ticks):
+        command = start.copy()
+        command[9] += 0.0005 * min(k, ticks // 2)  # moves, then holds
+        hand_filter.GetInputPort("raw_hand_poses").FixValue(context, command)
+        context.SetTime(k * 1e-3)
+        hand_filter.GetOutputPort("desired_hand_poses").Eval(context)
+        hand_filter.GetOutputPort("position_deficit").Eval(context)
+        context.SetDiscreteState(hand_filter.EvalUniquePeriodicDiscreteUpdate(context))
+    assert timer.calls == {hand_filter.leaf: 2 * ticks}
 
 
 def test_every_shipped_scenario_without_cameras_is_benched():

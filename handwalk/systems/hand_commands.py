@@ -15,7 +15,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.kinematics.rotations import is_rotation
-from handwalk.systems import cache_entry
+from handwalk.systems.bundled import BundledOutputs, bundle_size
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT
 from handwalk.walking import hand_filter as hf
 from handwalk.walking.gait import StepPlan, walking_frame
@@ -188,37 +188,22 @@ class WalkingFrameHandCommand(LeafSystem):
 _FILTER_HAND_SIZE = 24
 
 
-class HandCommandFilter(LeafSystem):
-    """The jump filter (:mod:`handwalk.walking.hand_filter`) between a hand
-    command source and the controllers that read it.
+#: The parts of :class:`JumpFilterTick`'s ``step`` port, in order, and the
+#: output ports of :class:`HandCommandFilter`: (name, size).
+FILTER_LAYOUT = (("desired_hand_poses", HAND_COMMAND_SIZE), ("position_deficit", 12),
+                 ("next_state", 2 * _FILTER_HAND_SIZE))
+_NEXT_STATE = slice(HAND_COMMAND_SIZE + 12, None)
 
-    A change the hands can follow (up to ``params.max_speed`` and
-    ``max_angular_speed``) passes on the very tick it arrives: the output is
-    computed from the input (direct feedthrough), so the paper's rule that a
-    change reaches the arm joints on the next tick holds through this system.
-    A larger change, a jump, is reached smoothly instead, a critically damped
-    approach of natural frequency ``params.omega`` (within 5 % after
-    4.74/ω s, 1 % after 6.64/ω s, peak speed |Δ|ω/e).
 
-    A command that is not finite or whose orientation is not a rotation is
-    passed through untouched (the compensator rejects and counts it) and
-    leaves the filter's state as it was.
+class JumpFilterTick(LeafSystem):
+    """The jump filter's tick as one LeafSystem with one vector output,
+    ``step`` (:data:`FILTER_LAYOUT`): this tick's output, its position
+    deficit and the state after the tick, which the update stores;
+    :class:`HandCommandFilter` is the system to use, and documents it."""
 
-    Input ``raw_hand_poses`` (24), output ``desired_hand_poses`` (24), both
-    [R_WHl, p_WHl, R_WHr, p_WHr], world.
-    Output ``position_deficit`` (12): per hand, l then r, the part of the
-    command's position not passed yet, d = p_raw − p_out (m, world), and its
-    rate ḋ (m/s), after this tick: what the pattern generator needs to
-    predict where the output goes while the command holds
-    (:class:`handwalk.walking.fast_method.ExtrapolatedHands`).
-    State (discrete, 48): per hand the last raw command and the position and
-    rotation deficits with their rates, starting from ``initial_hand_poses``
-    (where the robot's hands are at t = 0) and zero deficits.
-    """
-
-    def __init__(self, initial_hand_poses: np.ndarray, params: hf.JumpFilterParams = hf.JumpFilterParams()):
+    def __init__(self, initial_hand_poses: np.ndarray, params: hf.JumpFilterParams):
         super().__init__()
-        self.set_name("hand_command_filter")
+        self.set_name("hand_command_filter_tick")
         v = np.asarray(initial_hand_poses, dtype=float)
         if v.shape != (HAND_COMMAND_SIZE,) or not np.isfinite(v).all():
             raise ValueError(f"initial_hand_poses must be a finite {HAND_COMMAND_SIZE}-vector")
@@ -228,19 +213,9 @@ class HandCommandFilter(LeafSystem):
             x0[k * _FILTER_HAND_SIZE:k * _FILTER_HAND_SIZE + 12] = v[HAND_SLOT[side]]
         self._state = self.DeclareDiscreteState(BasicVector(x0))
         self._input = self.DeclareVectorInputPort("raw_hand_poses", HAND_COMMAND_SIZE)
-        # The tick's filter step is computed once, for both the output and
-        # the update, which read it from the same Context.
-        self._tick = cache_entry.declare_python_cache_entry(
-            self, "the filter step: (new state or None, output)", self._calc_step,
-            {self.xd_ticket(), self._input.ticket()},
-        )
-        self._output = self.DeclareVectorOutputPort(
-            "desired_hand_poses", HAND_COMMAND_SIZE, self._calc_output,
-            prerequisites_of_calc={self._tick.ticket()},
-        )
-        self._deficit = self.DeclareVectorOutputPort(
-            "position_deficit", 12, self._calc_deficit,
-            prerequisites_of_calc={self._tick.ticket()},
+        self._step_port = self.DeclareVectorOutputPort(
+            "step", bundle_size(FILTER_LAYOUT), self._calc_step,
+            prerequisites_of_calc={self.xd_ticket(), self._input.ticket()},
         )
         self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
 
@@ -270,19 +245,51 @@ class HandCommandFilter(LeafSystem):
             out += R_out + p_out
         return new_x, out
 
-    def _calc_step(self, context, value):
-        value.set_value(self._step(context))
-
-    def _calc_output(self, context, output):
-        output.SetFromVector(self._tick.Eval(context)[1])
-
-    def _calc_deficit(self, context, output):
-        new_x = self._tick.Eval(context)[0]
-        x = context.get_discrete_state(self._state).get_value() if new_x is None else new_x
+    def _calc_step(self, context, output):
+        new_x, out = self._step(context)
+        x = context.get_discrete_state(self._state).get_value().tolist() if new_x is None else new_x
         n = _FILTER_HAND_SIZE
-        output.SetFromVector(np.concatenate([x[12:18], x[n + 12:n + 18]]))
+        output.SetFromVector(out + x[12:18] + x[n + 12:n + 18] + x)
 
     def _update(self, context, discrete_state):
-        new_x, _ = self._tick.Eval(context)
-        if new_x is not None:
-            discrete_state.get_mutable_value(self._state)[:] = new_x
+        discrete_state.get_mutable_value(self._state)[:] = self._step_port.Eval(context)[_NEXT_STATE]
+
+
+class HandCommandFilter(BundledOutputs):
+    """The jump filter (:mod:`handwalk.walking.hand_filter`) between a hand
+    command source and the controllers that read it.
+
+    A change the hands can follow (up to ``params.max_speed`` and
+    ``max_angular_speed``) passes on the very tick it arrives: the output is
+    computed from the input (direct feedthrough), so the paper's rule that a
+    change reaches the arm joints on the next tick holds through this system.
+    A larger change, a jump, is reached smoothly instead, a critically damped
+    approach of natural frequency ``params.omega`` (within 5 % after
+    4.74/ω s, 1 % after 6.64/ω s, peak speed |Δ|ω/e).
+
+    A command that is not finite or whose orientation is not a rotation is
+    passed through untouched (the compensator rejects and counts it) and
+    leaves the filter's state as it was.
+
+    Input ``raw_hand_poses`` (24), output ``desired_hand_poses`` (24), both
+    [R_WHl, p_WHl, R_WHr, p_WHr], world.
+    Output ``position_deficit`` (12): per hand, l then r, the part of the
+    command's position not passed yet, d = p_raw − p_out (m, world), and its
+    rate ḋ (m/s), after this tick: what the pattern generator needs to
+    predict where the output goes while the command holds
+    (:class:`handwalk.walking.fast_method.ExtrapolatedHands`).
+    Output ``next_state`` (48): the state after this tick.
+    State (discrete, 48): per hand the last raw command and the position and
+    rotation deficits with their rates, starting from ``initial_hand_poses``
+    (where the robot's hands are at t = 0) and zero deficits.
+
+    A Diagram of the :class:`JumpFilterTick` that computes the tick once and
+    the C++ Demultiplexer that splits it into these ports.
+    """
+
+    def __init__(self, initial_hand_poses: np.ndarray, params: hf.JumpFilterParams = hf.JumpFilterParams()):
+        super().__init__(JumpFilterTick(initial_hand_poses, params), "step", FILTER_LAYOUT, "hand_command_filter")
+
+    @property
+    def params(self) -> hf.JumpFilterParams:
+        return self.leaf.params

@@ -2,20 +2,18 @@
 1 kHz: the feet's tare, the ZMP from the believed soles, and its low-pass,
 in one system.
 
-The three are one LeafSystem, and its outputs and its update share one
-cache entry (:class:`ZmpReading`), because each call from C++ into Python
-has a fixed cost in a running Diagram whatever its arithmetic: the ZMP is
-computed once a tick, and the system makes four calls a tick (the reading,
-the two outputs the controllers read, and the update). The math is
-compiled, in
-:mod:`handwalk.walking.filters` (tare, low-pass) and
+The three are one LeafSystem (:class:`ZmpReadingFilter`) whose outputs are
+the parts of one vector, its *reading*, computed once a tick and read by its
+update too; :class:`MeasuredZmp` splits it into named ports in C++
+(:mod:`handwalk.systems.bundled`), so that the whole system makes two calls
+from C++ into Python a tick (the reading and the update). The math is
+compiled, in :mod:`handwalk.walking.filters` (tare, low-pass) and
 :mod:`handwalk.walking.foot_zmp` (the ZMP of the readings); the state
 (tares, sums, filter output) lives in the Context.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -23,7 +21,7 @@ from pydrake.systems.framework import LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.model import spec
-from handwalk.systems import cache_entry
+from handwalk.systems.bundled import BundledOutputs, bundle_size
 from handwalk.systems.sensors import (
     FOOT_ROWS,
     FT_SENSORS,
@@ -42,23 +40,76 @@ UNLOADED_N = 20.0
 UNLOADED_SETTLE_S = 0.05
 
 
-@dataclasses.dataclass(frozen=True)
-class ZmpReading:
-    """One tick's outputs of :class:`MeasuredZmp`: the low-passed p_WZ_xy
-    (2, m, world x and y), p_WZ (3, m, world), each foot's normal force
-    along its sole normal less the plate's weight (2, N; left, right),
-    each foot's CoP in its sole frame (4: x, y of the left then the right,
-    m) and the tared readings (24: [τ; f] in each sensor frame S, N·m and
-    N, :data:`FT_SENSORS` order)."""
-
-    p_WZ_xy: tuple
-    p_WZ: np.ndarray
-    normals: np.ndarray
-    cops: np.ndarray
-    tared: np.ndarray
+#: The parts of the reading (:class:`ZmpReadingFilter`'s ``reading`` port),
+#: in order, and the output ports of :class:`MeasuredZmp`: (name, size).
+READING_LAYOUT = (("p_WZ_xy", 2), ("p_WZ", 3), ("foot_normal_forces", 2), ("foot_cops", 4),
+                  ("wrenches", 6 * len(FT_SENSORS)))
 
 
-class MeasuredZmp(LeafSystem):
+class ZmpReadingFilter(LeafSystem):
+    """The tare, the ZMP and its low-pass as one LeafSystem with one vector
+    output, ``reading`` (:data:`READING_LAYOUT`); :class:`MeasuredZmp` is
+    the system to use, and documents the parts, the inputs and the tare."""
+
+    def __init__(self, time_constant_s: float, tare: bool = True, min_normal_force: float = MIN_NORMAL_FORCE_N):
+        super().__init__()
+        self.set_name("zmp_reading")
+        if not min_normal_force > 0.0:
+            raise ValueError(f"min_normal_force must be > 0 N, got {min_normal_force!r}")
+        self._gain = low_pass_gain(time_constant_s, CONTROL_PERIOD_S)
+        self._learns_tare = bool(tare)
+        self._min_force = float(min_normal_force)
+        self._rows = np.array([FOOT_ROWS.start, FOOT_ROWS.start + 6], dtype=np.int64)  # each foot's first row
+        self._geometry = geometry_array([FootSensorGeometry.from_spec(s) for s in spec.SIDES])
+        n = 6 * len(FT_SENSORS)
+        self._raw = self.DeclareVectorInputPort("wrenches", n)
+        self._poses = self.DeclareVectorInputPort("sole_poses", 24)
+        self._tare = self.DeclareDiscreteState(n)
+        self._sums = self.DeclareDiscreteState(12)
+        self._counts = self.DeclareDiscreteState(2)
+        self._unloaded_since = self.DeclareDiscreteState([math.inf, math.inf])
+        self._y = self.DeclareDiscreteState(2)
+        self._primed = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
+        self._reading = self.DeclareVectorOutputPort(
+            "reading", bundle_size(READING_LAYOUT), self._calc_reading,
+            prerequisites_of_calc={self._raw.ticket(), self._poses.ticket(), self.xd_ticket()},
+        )
+
+    @property
+    def gain(self) -> float:
+        """The low-pass's a per tick."""
+        return self._gain
+
+    def tare(self, context):
+        """The current tare (24, :data:`FT_SENSORS` order)."""
+        return context.get_discrete_state(self._tare).get_value().copy()
+
+    def _calc_reading(self, context, output):
+        # This tick's reading: the readings less the tare, their ZMP on the
+        # believed soles, and its low-pass from the state's last output (the
+        # first tick passes it through).
+        tared = self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value()
+        p_WZ, _, normals, cops = zmp_of_stacked_readings(tared, self._poses.Eval(context).reshape(2, 12),
+                                                   self._geometry, self._min_force)
+        u = p_WZ[:2].tolist()
+        if context.get_discrete_state(self._primed).get_value()[0] > 0.0:
+            u = low_pass_step(context.get_discrete_state(self._y).get_value().tolist(), u, self._gain)
+        output.SetFromVector(np.concatenate([u, p_WZ, normals, cops.reshape(4), tared]))
+
+    def _update(self, context, discrete_state):
+        discrete_state.get_mutable_value(self._y)[:] = self._reading.Eval(context)[:2]
+        discrete_state.get_mutable_value(self._primed)[0] = 1.0
+        if self._learns_tare:
+            learn_foot_tares(
+                self._raw.Eval(context), self._poses.Eval(context), self._geometry, self._rows,
+                context.get_time(), UNLOADED_N, UNLOADED_SETTLE_S,
+                discrete_state.get_mutable_value(self._tare), discrete_state.get_mutable_value(self._sums),
+                discrete_state.get_mutable_value(self._counts), discrete_state.get_mutable_value(self._unloaded_since),
+            )
+
+
+class MeasuredZmp(BundledOutputs):
     """The measured ZMP: foot F/T readings, tared, to the low-passed p_WZ.
 
     Inputs: ``wrenches`` (24: the raw stacked readings of the four F/T
@@ -91,86 +142,20 @@ class MeasuredZmp(LeafSystem):
     inertial force over the swing (which starts and ends at rest, so it
     nearly cancels) plus σ/√n of white noise. Until a foot has swung its
     tare is zero; with ``tare=False`` it stays zero.
+
+    A Diagram of the :class:`ZmpReadingFilter` that computes it all and the
+    C++ Demultiplexer that splits its reading into these ports.
     """
 
     def __init__(self, time_constant_s: float, tare: bool = True, min_normal_force: float = MIN_NORMAL_FORCE_N):
-        super().__init__()
-        self.set_name("measured_zmp")
-        if not min_normal_force > 0.0:
-            raise ValueError(f"min_normal_force must be > 0 N, got {min_normal_force!r}")
-        self._gain = low_pass_gain(time_constant_s, CONTROL_PERIOD_S)
-        self._learns_tare = bool(tare)
-        self._min_force = float(min_normal_force)
-        self._rows = np.array([FOOT_ROWS.start, FOOT_ROWS.start + 6], dtype=np.int64)  # each foot's first row
-        self._geometry = geometry_array([FootSensorGeometry.from_spec(s) for s in spec.SIDES])
-        n = 6 * len(FT_SENSORS)
-        self._raw = self.DeclareVectorInputPort("wrenches", n)
-        self._poses = self.DeclareVectorInputPort("sole_poses", 24)
-        self._tare = self.DeclareDiscreteState(n)
-        self._sums = self.DeclareDiscreteState(12)
-        self._counts = self.DeclareDiscreteState(2)
-        self._unloaded_since = self.DeclareDiscreteState([math.inf, math.inf])
-        self._y = self.DeclareDiscreteState(2)
-        self._primed = self.DeclareDiscreteState(1)
-        self.DeclarePeriodicDiscreteUpdateEvent(CONTROL_PERIOD_S, 0.0, self._update)
-        # Every output and the update read one reading of this tick's inputs,
-        # computed once (each call from C++ into Python costs microseconds).
-        self._reading = cache_entry.declare_python_cache_entry(
-            self, "the tick's ZMP reading", self._calc_reading,
-            {self._raw.ticket(), self._poses.ticket(), self.xd_ticket()},
-        )
-        for name, size, calc in (
-            ("p_WZ_xy", 2, self._calc_filtered),
-            ("p_WZ", 3, self._calc_p_WZ),
-            ("foot_normal_forces", 2, self._calc_foot_normal_forces),
-            ("foot_cops", 4, self._calc_foot_cops),
-            ("wrenches", n, self._calc_wrenches),
-        ):
-            self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc={self._reading.ticket()})
+        super().__init__(ZmpReadingFilter(time_constant_s, tare, min_normal_force), "reading", READING_LAYOUT,
+                         "measured_zmp")
 
     @property
     def gain(self) -> float:
         """The low-pass's a per tick."""
-        return self._gain
+        return self.leaf.gain
 
-    def tare(self, context):
-        """The current tare (24, :data:`FT_SENSORS` order)."""
-        return context.get_discrete_state(self._tare).get_value().copy()
-
-    def _calc_reading(self, context, value):
-        # This tick's ZmpReading: the readings less the tare, their ZMP on
-        # the believed soles, and its low-pass from the state's last output
-        # (the first tick passes it through).
-        tared = self._raw.Eval(context) - context.get_discrete_state(self._tare).get_value()
-        p_WZ, _, normals, cops = zmp_of_stacked_readings(tared, self._poses.Eval(context).reshape(2, 12),
-                                                   self._geometry, self._min_force)
-        u = p_WZ[:2].tolist()
-        if context.get_discrete_state(self._primed).get_value()[0] > 0.0:
-            u = low_pass_step(context.get_discrete_state(self._y).get_value().tolist(), u, self._gain)
-        value.set_value(ZmpReading(tuple(u), p_WZ, normals, cops.reshape(4), tared))
-
-    def _calc_filtered(self, context, output):
-        output.SetFromVector(self._reading.Eval(context).p_WZ_xy)
-
-    def _calc_p_WZ(self, context, output):
-        output.SetFromVector(self._reading.Eval(context).p_WZ)
-
-    def _calc_foot_normal_forces(self, context, output):
-        output.SetFromVector(self._reading.Eval(context).normals)
-
-    def _calc_foot_cops(self, context, output):
-        output.SetFromVector(self._reading.Eval(context).cops)
-
-    def _calc_wrenches(self, context, output):
-        output.SetFromVector(self._reading.Eval(context).tared)
-
-    def _update(self, context, discrete_state):
-        discrete_state.get_mutable_value(self._y)[:] = self._reading.Eval(context).p_WZ_xy
-        discrete_state.get_mutable_value(self._primed)[0] = 1.0
-        if self._learns_tare:
-            learn_foot_tares(
-                self._raw.Eval(context), self._poses.Eval(context), self._geometry, self._rows,
-                context.get_time(), UNLOADED_N, UNLOADED_SETTLE_S,
-                discrete_state.get_mutable_value(self._tare), discrete_state.get_mutable_value(self._sums),
-                discrete_state.get_mutable_value(self._counts), discrete_state.get_mutable_value(self._unloaded_since),
-            )
+    def tare(self, root_context):
+        """The current tare (24, :data:`FT_SENSORS` order), in a root Context."""
+        return self.leaf.tare(self.leaf_context(root_context))

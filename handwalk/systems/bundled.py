@@ -1,0 +1,57 @@
+"""A LeafSystem whose outputs are the parts of one vector, split in C++.
+
+Each output port of a Python LeafSystem that a running Diagram evaluates is
+one call from C++ into Python a tick, whatever its arithmetic, and a cache
+entry that several outputs share is one more. A system whose outputs all
+come from one computation therefore declares a single vector output, its
+*bundle*, and :class:`BundledOutputs` wraps it in a Diagram that splits the
+bundle into named parts with Drake's (C++) Demultiplexer: the computation
+and its outputs cost one call a tick, and its readers see the named ports
+they would see on the leaf (the sensors' encoders do the same,
+:class:`handwalk.systems.sensors.EncoderReadout`).
+"""
+
+from __future__ import annotations
+
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer
+
+
+def bundle_size(layout) -> int:
+    """The size of a bundle of ``layout``: ((name, size), ...)."""
+    return sum(size for _, size in layout)
+
+
+class BundledOutputs(Diagram):
+    """``leaf`` with its inputs exported under their own names and its
+    vector output ``bundle_port`` split into the output ports of
+    ``layout`` ((name, size), ..., in the bundle's order)."""
+
+    def __init__(self, leaf: LeafSystem, bundle_port: str, layout, name: str):
+        super().__init__()
+        bundle = leaf.GetOutputPort(bundle_port)
+        if bundle.size() != bundle_size(layout):
+            raise ValueError(f"{name}: the layout covers {bundle_size(layout)} entries, the bundle has {bundle.size()}")
+        builder = DiagramBuilder()
+        builder.AddSystem(leaf)
+        split = builder.AddSystem(Demultiplexer([size for _, size in layout]))
+        split.set_name(f"{name}_parts")
+        builder.Connect(bundle, split.get_input_port(0))
+        for i in range(leaf.num_input_ports()):
+            port = leaf.get_input_port(i)
+            builder.ExportInput(port, port.get_name())
+        for k, (part, _) in enumerate(layout):
+            builder.ExportOutput(split.get_output_port(k), part)
+        builder.BuildInto(self)
+        self.set_name(name)
+        self._leaf = leaf
+
+    @property
+    def leaf(self) -> LeafSystem:
+        """The wrapped system."""
+        return self._leaf
+
+    def leaf_context(self, root_context):
+        """The leaf's Context within ``root_context`` (a root Context: this
+        Diagram's own, or one of a Diagram that contains it)."""
+        return self._leaf.GetMyContextFromRoot(root_context)
