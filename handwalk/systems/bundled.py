@@ -25,9 +25,11 @@ def bundle_size(layout) -> int:
 class BundledOutputs(Diagram):
     """``leaf`` with its inputs exported under their own names and its
     vector output ``bundle_port`` split into the output ports of
-    ``layout`` ((name, size), ..., in the bundle's order)."""
+    ``layout`` ((name, size), ..., in the bundle's order); with
+    ``export_bundle``, the bundle itself is an output port too, under its
+    own name."""
 
-    def __init__(self, leaf: LeafSystem, bundle_port: str, layout, name: str):
+    def __init__(self, leaf: LeafSystem, bundle_port: str, layout, name: str, export_bundle: bool = False):
         super().__init__()
         bundle = leaf.GetOutputPort(bundle_port)
         if bundle.size() != bundle_size(layout):
@@ -40,6 +42,8 @@ class BundledOutputs(Diagram):
         for i in range(leaf.num_input_ports()):
             port = leaf.get_input_port(i)
             builder.ExportInput(port, port.get_name())
+        if export_bundle:
+            builder.ExportOutput(bundle, bundle_port)
         for k, (part, _) in enumerate(layout):
             builder.ExportOutput(split.get_output_port(k), part)
         builder.BuildInto(self)

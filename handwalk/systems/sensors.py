@@ -87,6 +87,7 @@ from pydrake.systems.sensors import Accelerometer, Gyroscope
 from handwalk.kinematics.attitude import quaternion_exp, quaternion_multiply
 from handwalk.model import spec
 from handwalk.model.plant import SimulatedRobot
+from handwalk.systems.bundled import BundledOutputs
 from handwalk.util.jit import c_array, kernel
 from handwalk.walking.foot_zmp import geometry_array, zmp_of_feet
 
@@ -481,22 +482,10 @@ class ImuNoise(LeafSystem):
         output.SetFromVector([a - b for a, b in zip(noisy, q)] + sample[3:] + self._accel_noise.sample(k).tolist())
 
 
-class ForceTorqueSensors(LeafSystem):
-    """The four 6-axis F/T sensors (both wrists, both ankles).
-
-    Input ``reaction_forces``: the plant's joint reaction forces (abstract,
-    one SpatialForce per JointIndex). Outputs ``l_wrist_ft``, ``r_wrist_ft``,
-    ``l_foot_ft``, ``r_foot_ft`` (6 each): [τ; f] (N·m; N) that the outboard
-    side exerts on the sensor body, about So, in the sensor frame S; and
-    ``wrenches`` (24), the four stacked in that order.
-
-    Each sensor is read from the weld whose child is its outboard body
-    (``{s}_hand_weld``, ``{s}_sole_weld``), whose reaction force is the force
-    on that child at the joint frame; the map to S is fixed and precomputed.
-    The ``wrenches`` port computes all four once per tick (the list of all
-    reaction forces is converted to Python then); the single-sensor ports
-    are slices of it.
-    """
+class ForceTorqueReadout(LeafSystem):
+    """The four F/T readings, stacked into one output ``wrenches`` (24),
+    computed once a tick; :class:`ForceTorqueSensors` is the system to use,
+    and documents it."""
 
     def __init__(
         self,
@@ -510,8 +499,9 @@ class ForceTorqueSensors(LeafSystem):
         torque_bias_nm: float = 0.0,
     ):
         super().__init__()
+        self.set_name("force_torque_readout")
         if not plant.is_finalized():
-            raise ValueError("ForceTorqueSensors needs a finalized plant")
+            raise ValueError("the F/T sensors need a finalized plant")
         self._period = _check_period(period_s if period_s is not None else plant.time_step())
         context = plant.CreateDefaultContext()  # welds: X_SJc is the same in every pose
         self._joints = []
@@ -535,24 +525,13 @@ class ForceTorqueSensors(LeafSystem):
             "reaction_forces", AbstractValue.Make([SpatialForce()])
         )
         # Noise makes the readings depend on the tick, hence on time.
-        self._stacked = self.DeclareVectorOutputPort(
+        self.DeclareVectorOutputPort(
             "wrenches",
             A.shape[0],
             self._calc_wrenches,
             prerequisites_of_calc={self._forces.ticket()}
             | ({self.time_ticket()} if self._noise is not None else set()),
         )
-        # The single sensors slice the stacked port's cached value, so a
-        # reader of the stacked port (the ZMP) costs one Python call a tick.
-        for i, (name, _, _) in enumerate(FT_SENSORS):
-            self.DeclareVectorOutputPort(
-                name,
-                6,
-                lambda context, output, s=slice(6 * i, 6 * i + 6): output.SetFromVector(
-                    self._stacked.Eval(context)[s]
-                ),
-                prerequisites_of_calc={self._stacked.cache_entry().ticket()},
-            )
 
     @property
     def bias(self) -> np.ndarray:
@@ -569,6 +548,54 @@ class ForceTorqueSensors(LeafSystem):
         if self._noise is not None:
             y += self._noise.sample(_tick(context.get_time(), self._period))
         output.SetFromVector(y)
+
+
+#: The single sensors' ports of :class:`ForceTorqueSensors`, in the order of
+#: its stacked ``wrenches``: (name, size).
+FT_LAYOUT = tuple((name, 6) for name, _, _ in FT_SENSORS)
+
+
+class ForceTorqueSensors(BundledOutputs):
+    """The four 6-axis F/T sensors (both wrists, both ankles).
+
+    Input ``reaction_forces``: the plant's joint reaction forces (abstract,
+    one SpatialForce per JointIndex). Outputs ``l_wrist_ft``, ``r_wrist_ft``,
+    ``l_foot_ft``, ``r_foot_ft`` (6 each): [τ; f] (N·m; N) that the outboard
+    side exerts on the sensor body, about So, in the sensor frame S; and
+    ``wrenches`` (24), the four stacked in that order.
+
+    Each sensor is read from the weld whose child is its outboard body
+    (``{s}_hand_weld``, ``{s}_sole_weld``), whose reaction force is the force
+    on that child at the joint frame; the map to S is fixed and precomputed.
+    The :class:`ForceTorqueReadout` inside computes all four once per tick
+    (the list of all reaction forces is converted to Python then); a C++
+    Demultiplexer splits them into the single sensors' ports.
+
+    Noise: white, ``force_n`` and ``torque_nm`` per channel, seeded by
+    ``seed`` per tick of ``period_s`` (default: the plant's step); bias: a
+    constant offset per channel drawn once, ``force_bias_n`` and
+    ``torque_bias_nm``.
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        model,
+        force_n: float = 0.0,
+        torque_nm: float = 0.0,
+        seed: int = 0,
+        period_s: float | None = None,
+        force_bias_n: float = 0.0,
+        torque_bias_nm: float = 0.0,
+    ):
+        readout = ForceTorqueReadout(plant, model, force_n, torque_nm, seed, period_s, force_bias_n, torque_bias_nm)
+        super().__init__(readout, "wrenches", FT_LAYOUT, "force_torque", export_bundle=True)
+
+    @property
+    def bias(self) -> np.ndarray:
+        """The constant offset of every channel (24, the ``wrenches`` order):
+        for tests of a tare, never for a controller."""
+        return self.leaf.bias
 
 
 class ZmpSensor(LeafSystem):
