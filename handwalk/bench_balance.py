@@ -12,7 +12,9 @@ are independent (:func:`push_cells`).
   (0° forward, 90° to the left), at 4 phases of the step cycle (fractions of
   the step period after a step's start, the start being the beginning of its
   double support), bisected on the impulse (N·s): the largest impulse
-  survived (no fall within :data:`AFTER_PUSH_S`).
+  survived (no fall within :data:`AFTER_PUSH_S`) with the
+  :data:`CONFIRM_PROBES` impulses below it survived too
+  (:func:`survival_search`).
 - **Servo and mass ranges**: 10 steps with every servo's gains, or every
   link's mass, scaled.
 - **CoP margin**: the true CoP's distance inside the support polygon (mm),
@@ -161,30 +163,90 @@ def push_run(direction_deg: float, phase: float, impulse_n_s: float, feedback: b
             **_outcome(scenario, after_s=t_push)}
 
 
-def survived_impulse(direction_deg: float, phase: float, feedback: bool, probes: int = 5) -> dict:
-    """Bisection on the impulse in one cell: the first probe is the target
-    (:func:`target_impulse`), the bracket [0, 2 × target]; each probe halves
-    it. Returns the largest impulse survived (0 if none was), the smallest
-    that fell (None if none did), and every probe's outcome. A survival is
-    assumed monotone in the impulse, which is what a bisection presumes."""
+#: A bisection's survival counts once the impulses below it, this far apart
+#: (N·s) ...
+CONFIRM_STEP_N_S = 1.0
+#: ... this many of them, are survived too.
+CONFIRM_PROBES = 3
+
+
+def survival_search(fell, target: float, probes: int = 5, confirm_probes: int = CONFIRM_PROBES,
+                    confirm_step: float = CONFIRM_STEP_N_S) -> tuple[float, float | None, list[tuple[float, bool]]]:
+    """The largest impulse a cell survives, by bisection and then confirmed
+    from below. ``fell(impulse)`` runs one push and says whether it fell.
+
+    The bisection: the first probe is ``target``, the bracket [0, 2 ×
+    target], each probe halves it. It presumes survival monotone in the
+    impulse, and near its limit a humanoid's is not: a push the robot
+    survives can lie above one it falls from (an *island*). So a survival
+    counts only once ``confirm_probes`` impulses below it, ``confirm_step``
+    apart, are survived too; where one falls, the next candidate is the
+    largest survived probe below that fall, confirmed the same way. Returns
+    the confirmed survival (0 if none), the smallest impulse that fell
+    (None if none did) and every probe (impulse, fell) in order; no impulse
+    is run twice."""
     if probes < 1:
         raise ValueError(f"probes must be >= 1, got {probes}")
-    target = target_impulse(direction_deg)
+    if confirm_probes < 0 or not confirm_step > 0.0:
+        raise ValueError(f"confirm_probes must be >= 0 and confirm_step > 0, got {confirm_probes}, {confirm_step}")
+    outcomes: dict[float, bool] = {}
+    order = []
+
+    def run(impulse: float) -> bool:
+        impulse = round(impulse, 3)
+        if impulse not in outcomes:
+            outcomes[impulse] = bool(fell(impulse))
+            order.append((impulse, outcomes[impulse]))
+        return outcomes[impulse]
+
     low, high = 0.0, 2.0 * target
     probe = target
-    runs = []
     for _ in range(probes):
-        outcome = push_run(direction_deg, phase, round(probe, 3), feedback)
-        runs.append(outcome)
-        if outcome["fell"]:
+        if run(probe):
             high = probe
         else:
             low = probe
         probe = 0.5 * (low + high)
-    survived = max((r["impulse_n_s"] for r in runs if not r["fell"]), default=0.0)
-    fell = min((r["impulse_n_s"] for r in runs if r["fell"]), default=None)
+
+    def survived_below(limit: float) -> list[float]:
+        return [i for i, f in outcomes.items() if not f and i < limit]
+
+    first_fall = min((i for i, f in outcomes.items() if f), default=math.inf)
+    candidates = survived_below(first_fall)
+    confirmed = 0.0
+    while candidates:
+        candidate = max(candidates)
+        below = (candidate - k * confirm_step for k in range(1, confirm_probes + 1))
+        fall = next((i for i in below if i > 0.0 and run(i)), None)  # the first, going down
+        if fall is None:
+            confirmed = candidate
+            break
+        candidates = survived_below(round(fall, 3))
+    smallest_fall = min((i for i, f in outcomes.items() if f), default=None)
+    return confirmed, smallest_fall, order
+
+
+def survived_impulse(direction_deg: float, phase: float, feedback: bool, probes: int = 5) -> dict:
+    """One cell's survival (:func:`survival_search`, the first probe at
+    :func:`target_impulse`): the confirmed largest impulse survived, the
+    bisection's own (its largest survived probe below its smallest fall),
+    the smallest that fell, and every probe's outcome."""
+    target = target_impulse(direction_deg)
+    runs = []
+
+    def fell(impulse: float) -> bool:
+        outcome = push_run(direction_deg, phase, impulse, feedback)
+        runs.append(outcome)
+        return outcome["fell"]
+
+    survived, smallest_fall, _ = survival_search(fell, target, probes)
+    bisection = runs[:probes]
+    first_fall = min((r["impulse_n_s"] for r in bisection if r["fell"]), default=math.inf)
     return {"direction_deg": direction_deg, "phase": phase, "feedback": feedback,
-            "target_n_s": round(target, 2), "survived_n_s": survived, "fell_n_s": fell, "runs": runs}
+            "target_n_s": round(target, 2), "survived_n_s": survived,
+            "bisection_survived_n_s": max((r["impulse_n_s"] for r in bisection
+                                           if not r["fell"] and r["impulse_n_s"] < first_fall), default=0.0),
+            "fell_n_s": smallest_fall, "runs": runs}
 
 
 def push_cells(directions=DIRECTIONS_DEG, phases=PHASES) -> list[tuple[float, float, bool]]:
@@ -274,6 +336,8 @@ def balance_bench(
     cells, walk_rows = _run_all(cell_args, probes, walk_args, workers)
     on = {(c["direction_deg"], c["phase"]): c["survived_n_s"] for c in cells if c["feedback"]}
     off = {(c["direction_deg"], c["phase"]): c["survived_n_s"] for c in cells if not c["feedback"]}
+    bisected = {fb: {(c["direction_deg"], c["phase"]): c["bisection_survived_n_s"] for c in cells
+                     if c["feedback"] == fb} for fb in (True, False)}
     n_gain = 2 * len(gain_scales)
     walks = {"gain_scale": walk_rows[:n_gain], "mass_scale": walk_rows[n_gain:]}
     out: dict = {
@@ -281,8 +345,13 @@ def balance_bench(
         "push_duration_s": PUSH_DURATION_S,
         "pushed_step": PUSHED_STEP,
         "probes_per_cell": probes,
+        "confirm_probes": CONFIRM_PROBES,
+        "confirm_step_n_s": CONFIRM_STEP_N_S,
         "pushes": cells,
         "feedback_at_least_open_loop": all(on[k] >= off[k] for k in on if k in off),
+        # The same on the bisections alone, before the confirmation below.
+        "bisection_feedback_at_least_open_loop": all(
+            bisected[True][k] >= bisected[False][k] for k in bisected[True] if k in bisected[False]),
         "feedback_meets_targets": all(
             c["survived_n_s"] >= c["target_n_s"] - 1e-9 for c in cells if c["feedback"]
         ),

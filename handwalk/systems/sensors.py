@@ -571,24 +571,15 @@ class ForceTorqueSensors(BundledOutputs):
     (the list of all reaction forces is converted to Python then); a C++
     Demultiplexer splits them into the single sensors' ports.
 
-    Noise: white, ``force_n`` and ``torque_nm`` per channel, seeded by
-    ``seed`` per tick of ``period_s`` (default: the plant's step); bias: a
+    Keyword arguments (``noise``), those of :class:`ForceTorqueReadout`:
+    white noise ``force_n`` and ``torque_nm`` (N, N·m) per channel, seeded
+    by ``seed`` per tick of ``period_s`` (default: the plant's step), and a
     constant offset per channel drawn once, ``force_bias_n`` and
     ``torque_bias_nm``.
     """
 
-    def __init__(
-        self,
-        plant: MultibodyPlant,
-        model,
-        force_n: float = 0.0,
-        torque_nm: float = 0.0,
-        seed: int = 0,
-        period_s: float | None = None,
-        force_bias_n: float = 0.0,
-        torque_bias_nm: float = 0.0,
-    ):
-        readout = ForceTorqueReadout(plant, model, force_n, torque_nm, seed, period_s, force_bias_n, torque_bias_nm)
+    def __init__(self, plant: MultibodyPlant, model, **noise):
+        readout = ForceTorqueReadout(plant, model, **noise)
         super().__init__(readout, "wrenches", FT_LAYOUT, "force_torque", export_bundle=True)
 
     @property
@@ -929,8 +920,8 @@ def add_sensors(
 
     ft = builder.AddSystem(
         ForceTorqueSensors(
-            plant, robot.model, noise.force_n, noise.torque_nm, seed, plant.time_step(),
-            force_bias_n=noise.force_bias_n, torque_bias_nm=noise.torque_bias_nm,
+            plant, robot.model, force_n=noise.force_n, torque_nm=noise.torque_nm, seed=seed,
+            period_s=plant.time_step(), force_bias_n=noise.force_bias_n, torque_bias_nm=noise.torque_bias_nm,
         )
     )
     ft.set_name(f"{prefix}_force_torque")
