@@ -171,38 +171,43 @@ CONFIRM_PROBES = 3
 
 
 def survival_search(fell, target: float, probes: int = 5, confirm_probes: int = CONFIRM_PROBES,
-                    confirm_step: float = CONFIRM_STEP_N_S) -> tuple[float, float | None, list[tuple[float, bool]]]:
+                    confirm_step: float = CONFIRM_STEP_N_S):
     """The largest impulse a cell survives, by bisection and then confirmed
     from below. ``fell(impulse)`` runs one push and says whether it fell.
 
-    The bisection: the first probe is ``target``, the bracket [0, 2 ×
+    The bisection: the first probe is ``target`` (> 0), the bracket [0, 2 ×
     target], each probe halves it. It presumes survival monotone in the
     impulse, and near its limit a humanoid's is not: a push the robot
     survives can lie above one it falls from (an *island*). So a survival
-    counts only once ``confirm_probes`` impulses below it, ``confirm_step``
-    apart, are survived too; where one falls, the next candidate is the
-    largest survived probe below that fall, confirmed the same way. Returns
-    the confirmed survival (0 if none), the smallest impulse that fell
-    (None if none did) and every probe (impulse, fell) in order; no impulse
-    is run twice."""
+    counts only once the ``confirm_probes`` positive impulses below it,
+    ``confirm_step`` apart, are survived too; where one falls (they are run
+    going down, and the first fall ends the check), the next candidate is
+    the largest survived probe below that fall, confirmed the same way.
+    Impulses are rounded to 1e-3 N·s, and none is run twice.
+
+    Returns the confirmed survival (0 if none), the smallest impulse that
+    fell (None if none did), and the (impulse, fell) of the bisection's
+    probes and of the confirmation's, each in the order run.
+    """
+    if not target > 0.0:
+        raise ValueError(f"the first probe must be a positive impulse, got {target}")
     if probes < 1:
         raise ValueError(f"probes must be >= 1, got {probes}")
     if confirm_probes < 0 or not confirm_step > 0.0:
         raise ValueError(f"confirm_probes must be >= 0 and confirm_step > 0, got {confirm_probes}, {confirm_step}")
     outcomes: dict[float, bool] = {}
-    order = []
+    bisection, confirmation = [], []
 
-    def run(impulse: float) -> bool:
-        impulse = round(impulse, 3)
+    def run(impulse: float, into: list) -> bool:
         if impulse not in outcomes:
             outcomes[impulse] = bool(fell(impulse))
-            order.append((impulse, outcomes[impulse]))
+            into.append((impulse, outcomes[impulse]))
         return outcomes[impulse]
 
     low, high = 0.0, 2.0 * target
     probe = target
     for _ in range(probes):
-        if run(probe):
+        if run(round(probe, 3), bisection):
             high = probe
         else:
             low = probe
@@ -216,21 +221,21 @@ def survival_search(fell, target: float, probes: int = 5, confirm_probes: int = 
     confirmed = 0.0
     while candidates:
         candidate = max(candidates)
-        below = (candidate - k * confirm_step for k in range(1, confirm_probes + 1))
-        fall = next((i for i in below if i > 0.0 and run(i)), None)  # the first, going down
+        below = (round(candidate - k * confirm_step, 3) for k in range(1, confirm_probes + 1))
+        fall = next((i for i in below if i > 0.0 and run(i, confirmation)), None)  # the first, going down
         if fall is None:
             confirmed = candidate
             break
-        candidates = survived_below(round(fall, 3))
+        candidates = survived_below(fall)
     smallest_fall = min((i for i, f in outcomes.items() if f), default=None)
-    return confirmed, smallest_fall, order
+    return confirmed, smallest_fall, bisection, confirmation
 
 
 def survived_impulse(direction_deg: float, phase: float, feedback: bool, probes: int = 5) -> dict:
     """One cell's survival (:func:`survival_search`, the first probe at
-    :func:`target_impulse`): the confirmed largest impulse survived, the
-    bisection's own (its largest survived probe below its smallest fall),
-    the smallest that fell, and every probe's outcome."""
+    :func:`target_impulse`): the confirmed largest impulse survived and the
+    smallest that fell, the bisection's own two (its largest survived probe
+    below its smallest fall), and every run in the order run."""
     target = target_impulse(direction_deg)
     runs = []
 
@@ -239,14 +244,13 @@ def survived_impulse(direction_deg: float, phase: float, feedback: bool, probes:
         runs.append(outcome)
         return outcome["fell"]
 
-    survived, smallest_fall, _ = survival_search(fell, target, probes)
-    bisection = runs[:probes]
-    first_fall = min((r["impulse_n_s"] for r in bisection if r["fell"]), default=math.inf)
+    survived, smallest_fall, bisection, _ = survival_search(fell, target, probes)
+    bisection_fall = min((i for i, f in bisection if f), default=None)
+    ceiling = math.inf if bisection_fall is None else bisection_fall
     return {"direction_deg": direction_deg, "phase": phase, "feedback": feedback,
-            "target_n_s": round(target, 2), "survived_n_s": survived,
-            "bisection_survived_n_s": max((r["impulse_n_s"] for r in bisection
-                                           if not r["fell"] and r["impulse_n_s"] < first_fall), default=0.0),
-            "fell_n_s": smallest_fall, "runs": runs}
+            "target_n_s": round(target, 2), "survived_n_s": survived, "fell_n_s": smallest_fall,
+            "bisection_survived_n_s": max((i for i, f in bisection if not f and i < ceiling), default=0.0),
+            "bisection_fell_n_s": bisection_fall, "bisection_runs": len(bisection), "runs": runs}
 
 
 def push_cells(directions=DIRECTIONS_DEG, phases=PHASES) -> list[tuple[float, float, bool]]:

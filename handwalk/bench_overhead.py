@@ -1,30 +1,36 @@
 """``handwalk bench --only overhead``: what the control costs next to the physics.
 
-For every shipped scenario without cameras, two Diagrams are simulated in
-one process, in alternation (``CHUNK_S`` simulated seconds each in turn,
-so that a machine whose speed drifts slows both alike):
+For every shipped scenario without cameras, three Diagrams are simulated
+in one process, in alternation (``CHUNK_S`` simulated seconds each in turn,
+so that a machine whose speed drifts slows all alike):
 
 - the *scenario*: its whole Diagram, as ``handwalk run`` builds it, without
   the recording;
 - the *plant alone*: the same simulated robot (the scenario's model error and
   ground, :func:`add_simulated_robot`), standing in the scenario's initial
   posture, its PD servos held there by a constant desired state, with no
-  controllers, sensors or loggers: the limit no controller can beat.
+  controllers, sensors or loggers: the limit no controller can beat;
+- the *plant replaying the scenario*: the scenario's own simulated robot and
+  world fed, by C++ trajectory sources, the servo targets and torques its
+  plant received in one recorded run of the scenario (one more run per
+  scenario, before the turns). It walks the scenario's walk with no
+  controller.
 
-The figure is the ratio of their wall times per simulated second (median
-over the repeats of each turn's ratio), with the medians of each; the same
-ratio in this thread's CPU time, which other processes on a loaded machine
-disturb less, comes beside it.
-
-A third Diagram joins the turns: the *plant replaying the scenario*, the
-scenario's own simulated robot and world fed, by C++ trajectory sources,
-the servo targets and torques its plant received at every tick of one
-recorded run. It walks the scenario's walk with no controller, so it splits
-the ratio in two: what the physics of walking costs over standing still
+The figure is the ratio of the scenario's and the plant alone's wall times
+per simulated second (median over the repeats of each turn's ratio), with
+the medians of each; the same ratio in this thread's CPU time, which other
+processes on a loaded machine disturb less, comes beside it. The replay
+splits it in two: what the physics of the walk costs over standing still
 (replay over plant alone), and what the control costs over that physics
-(scenario over replay). Applied spatial forces (a push, a grasp) are
-abstract values a C++ source cannot replay; the bench names them, and
-reports how far the replay's torso ended from the scenario's.
+(scenario over replay).
+
+The recording samples the plant's inputs at the end of each simulator
+step, from the Context its next update reads (all of an instant's updates
+read the Context as it was before any of them), so the replay's plant is
+fed what the scenario's plant read, and its torso ends where the
+scenario's does (reported; tested to 1e-9 m). Applied spatial forces (a
+push, a grasp) are abstract values a C++ source cannot replay; the bench
+names them.
 
 Where the scenario's time goes comes from one more run of it, built with a
 timer around every callback (output port calc, update and publish events)
@@ -50,7 +56,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
 import time
 from collections import defaultdict
 
@@ -196,10 +201,10 @@ def build_plant_alone(scenario, posture, python_calls: int = 0):
     from pydrake.systems.primitives import ConstantVectorSource
 
     from handwalk.model.plant import add_simulated_robot
+    from handwalk.scenarios.build import ground_tilt_rad
 
     builder = DiagramBuilder()
-    tilt = tuple(math.radians(a) for a in scenario.ground_tilt_deg)
-    robot = add_simulated_robot(builder, scenario.model_error, ground_tilt_rad=tilt)
+    robot = add_simulated_robot(builder, scenario.model_error, ground_tilt_rad=ground_tilt_rad(scenario))
     joints = np.asarray(posture.joints, dtype=float)
     hold = builder.AddSystem(ConstantVectorSource(np.concatenate([joints, np.zeros_like(joints)])))
     hold.set_name("initial_posture")
@@ -228,7 +233,7 @@ def set_plant_alone_initial_conditions(scenario, robot, posture, root_context) -
     robot.index.write_positions(q, posture.X_WT, posture.joints)
     plant.SetPositions(ctx, q)
     err = scenario.model_error
-    if err.mass_scale != 1.0 or any(err.com_offset) or err.torso_mass_kg > 0.0:
+    if err.changes_mass:
         apply_mass_error(plant, ctx, robot.model, err)
 
 
@@ -254,7 +259,8 @@ class PlantInputRecording:
 
 def record_plant_inputs(scenario, horizon_s: float) -> PlantInputRecording:
     """Simulates ``scenario`` (no recording) to ``horizon_s`` and keeps the
-    value of each of its plant's driven input ports at every plant update."""
+    value of each of its plant's driven input ports at each plant update
+    (the module docstring says when they are sampled)."""
     from pydrake.systems.framework import EventStatus, PortDataType
 
     from handwalk.scenarios.build import build_scenario, set_initial_conditions
@@ -325,7 +331,7 @@ def set_plant_replay_initial_conditions(scenario, robot, recording: PlantInputRe
     ctx = plant.GetMyMutableContextFromRoot(root_context)
     plant.SetPositionsAndVelocities(ctx, recording.initial_state)
     err = scenario.model_error
-    if err.mass_scale != 1.0 or any(err.com_offset) or err.torso_mass_kg > 0.0:
+    if err.changes_mass:
         apply_mass_error(plant, ctx, robot.model, err)
 
 

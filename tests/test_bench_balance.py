@@ -88,37 +88,52 @@ def test_a_monotone_cell_survives_what_the_bisection_finds_and_is_confirmed_belo
     impulses 1 N·s below it, all survived."""
     from handwalk.bench_balance import survival_search
 
-    survived, fell, runs = survival_search(lambda i: i >= threshold, target, probes=5)
-    bisection = runs[:5]
-    assert [i for i, _ in bisection][0] == target and len({i for i, _ in runs}) == len(runs)
+    survived, fell, bisection, checks = survival_search(lambda i: i >= threshold, target, probes=5)
+    runs = bisection + checks
+    assert len(bisection) == 5 and bisection[0][0] == target and len({i for i, _ in runs}) == len(runs)
     assert survived == max((i for i, f in bisection if not f), default=0.0)
     assert survived < threshold and (fell is None or fell >= threshold)
     if fell is not None:
         assert fell - survived <= 2.0 * target / 2 ** 4 + 1e-9  # the bracket after five probes
-    checks = runs[5:]
     assert all(not f for _, f in checks)
     assert [i for i, _ in checks] == [round(survived - k, 3) for k in (1, 2, 3) if survived - k > 0.0]
 
 
 def test_an_island_above_a_fall_does_not_count():
-    """The open loop's cell at 45° and phase 0 as a 1 N·s scan found it:
-    survived up to 33 N·s, fell at 34 and 35, survived 36–38 and fell from
-    39. The bisection lands on the island (36.81); the check below it finds
-    a fall at 34.81, and the survival is the largest survived probe under
-    the falls, once it is confirmed too."""
+    """A synthetic cell shaped like the open loop's at 45° and phase 0
+    (docs/measurements.md): survived up to 33.5 N·s, fell up to 35.5,
+    survived again up to 38.5. The bisection lands on the island (36.81);
+    the check below it finds a fall at 34.81, and the survival is the
+    largest survived probe under the falls, once it is confirmed too."""
     from handwalk.bench_balance import survival_search
 
     def fell(i):
         return 33.5 < i < 35.5 or i >= 38.5
 
-    survived, smallest_fall, runs = survival_search(fell, 19.0, probes=5)
-    assert max(i for i, f in runs[:5] if not f) == pytest.approx(36.812)
-    assert survived == 33.25 and [i for i, _ in runs[5:]] == [35.812, 34.812, 32.25, 31.25, 30.25]
+    survived, smallest_fall, bisection, checks = survival_search(fell, 19.0, probes=5)
+    assert max(i for i, f in bisection if not f) == pytest.approx(36.812)
+    assert survived == 33.25 and [i for i, _ in checks] == [35.812, 34.812, 32.25, 31.25, 30.25]
     assert smallest_fall == 34.812
 
 
 def test_a_cell_that_falls_at_every_probe_survives_nothing():
     from handwalk.bench_balance import survival_search
 
-    survived, fell, runs = survival_search(lambda i: True, 15.0, probes=4)
-    assert survived == 0.0 and fell == min(i for i, _ in runs) and len(runs) == 4
+    survived, fell, bisection, checks = survival_search(lambda i: True, 15.0, probes=4)
+    assert survived == 0.0 and fell == min(i for i, _ in bisection) and len(bisection) == 4 and checks == []
+
+
+def test_the_search_runs_no_push_of_zero_and_wants_a_positive_target():
+    """Near zero the check below a survival stops at the smallest positive
+    impulse (no push of 0 N·s is run), and a first probe of 0 or less is an
+    error."""
+    from handwalk.bench_balance import survival_search
+
+    seen = []
+    survived, _, _, checks = survival_search(lambda i: seen.append(i) or i >= 1.2, 0.9, probes=1,
+                                             confirm_step=0.3)
+    assert all(i > 0.0 for i in seen) and survived == pytest.approx(0.9)
+    assert [i for i, _ in checks] == [0.6, 0.3]  # the third, 0.9 − 3 × 0.3, is no push
+    for target in (0.0, -10.0):
+        with pytest.raises(ValueError):
+            survival_search(lambda i: False, target)

@@ -84,6 +84,11 @@ class ModelError:
     gain_scale: float = 1.0
     flex: LegFlexibility = dataclasses.field(default_factory=LegFlexibility)
 
+    @property
+    def changes_mass(self) -> bool:
+        """Whether the mass part (:func:`apply_mass_error`) changes any link."""
+        return self.mass_scale != 1.0 or any(self.com_offset) or self.torso_mass_kg > 0.0
+
 
 def flexible_urdf_text(flex: LegFlexibility) -> str:
     """The robot's URDF with two unactuated joints, pitch then roll, between

@@ -91,17 +91,23 @@ class BuiltScenario:
     timers: dict = dataclasses.field(default_factory=dict)
 
 
+def ground_tilt_rad(scenario: Scenario) -> tuple[float, float]:
+    """The floor's (roll, pitch) tilt of ``scenario`` (rad)."""
+    return tuple(math.radians(a) for a in scenario.ground_tilt_deg)
+
+
 def add_scenario_plant(builder: DiagramBuilder, scenario: Scenario, posture: InitialPosture,
                        people: list | None = None) -> SimulatedRobot:
     """Adds the simulated robot of ``scenario`` to ``builder``: its model
     error, ground and world objects, and the guided walk's person (appended
-    to ``people``). Nothing that reads or drives it."""
-    tilt = tuple(math.radians(a) for a in scenario.ground_tilt_deg)
+    to ``people``), placed by ``posture`` (the person grips the hand where
+    ``posture.hand_poses`` puts it). Nothing that reads or drives it."""
     add_world = _world_adder(scenario, posture)
     if scenario.guided is not None:
         add_world = person_adder(scenario.guided, posture.hand_poses, [] if people is None else people,
                                  then=add_world)
-    return add_simulated_robot(builder, scenario.model_error, ground_tilt_rad=tilt, add_world=add_world,
+    return add_simulated_robot(builder, scenario.model_error, ground_tilt_rad=ground_tilt_rad(scenario),
+                               add_world=add_world,
                                ground_friction=scenario.ground_friction)
 
 
@@ -171,7 +177,7 @@ def build_scenario(scenario: Scenario, meshcat: Meshcat | None = None, hand_comm
         reference = standing.get_output_port()
 
     # On a tilted floor the robot starts upright with its soles flat on it.
-    tilt = tuple(math.radians(a) for a in scenario.ground_tilt_deg)
+    tilt = ground_tilt_rad(scenario)
     ground = _ground_plane(tilt)
     sole_poses = None
     if any(tilt):
@@ -577,5 +583,5 @@ def set_initial_conditions(built: BuiltScenario, root_context) -> None:
     built.robot.index.write_positions(q, built.posture.X_WT, built.posture.joints)
     plant.SetPositions(ctx, q)
     err = built.scenario.model_error
-    if err.mass_scale != 1.0 or any(err.com_offset) or err.torso_mass_kg > 0.0:
+    if err.changes_mass:
         apply_mass_error(plant, ctx, built.robot.model, err)

@@ -24,14 +24,17 @@ def bundle_size(layout) -> int:
 
 class BundledOutputs(Diagram):
     """``leaf`` with its inputs exported under their own names and its
-    vector output ``bundle_port`` split into the output ports of
-    ``layout`` ((name, size), ..., in the bundle's order); with
+    vector output ``bundle_port`` (its only output) split into the output
+    ports of ``layout`` ((name, size), ..., in the bundle's order; a part
+    named None is for the leaf's own use and gets no port); with
     ``export_bundle``, the bundle itself is an output port too, under its
     own name."""
 
     def __init__(self, leaf: LeafSystem, bundle_port: str, layout, name: str, export_bundle: bool = False):
         super().__init__()
         bundle = leaf.GetOutputPort(bundle_port)
+        if leaf.num_output_ports() != 1:
+            raise ValueError(f"{name}: the bundle must be the leaf's only output port")
         if bundle.size() != bundle_size(layout):
             raise ValueError(f"{name}: the layout covers {bundle_size(layout)} entries, the bundle has {bundle.size()}")
         builder = DiagramBuilder()
@@ -45,7 +48,8 @@ class BundledOutputs(Diagram):
         if export_bundle:
             builder.ExportOutput(bundle, bundle_port)
         for k, (part, _) in enumerate(layout):
-            builder.ExportOutput(split.get_output_port(k), part)
+            if part is not None:
+                builder.ExportOutput(split.get_output_port(k), part)
         builder.BuildInto(self)
         self.set_name(name)
         self._leaf = leaf

@@ -183,15 +183,16 @@ class WalkingFrameHandCommand(LeafSystem):
         discrete_state.get_mutable_value(0)[:] = self.poses_at(context.get_time() + CONTROL_PERIOD_S)
 
 
-#: Per-hand state layout of :class:`HandCommandFilter`: R_cmd (9), p_cmd (3),
-#: d, ḋ, φ, φ̇ (3 each).
+#: Per-hand state layout of the jump filter (:class:`JumpFilterTick`): R_cmd
+#: (9), p_cmd (3), d, ḋ, φ, φ̇ (3 each).
 _FILTER_HAND_SIZE = 24
 
 
 #: The parts of :class:`JumpFilterTick`'s ``step`` port, in order, and the
-#: output ports of :class:`HandCommandFilter`: (name, size).
+#: output ports of :class:`HandCommandFilter`: (name, size); the state after
+#: the tick, which only the update reads, is no port.
 FILTER_LAYOUT = (("desired_hand_poses", HAND_COMMAND_SIZE), ("position_deficit", 12),
-                 ("next_state", 2 * _FILTER_HAND_SIZE))
+                 (None, 2 * _FILTER_HAND_SIZE))
 _NEXT_STATE = slice(HAND_COMMAND_SIZE + 12, None)
 
 
@@ -221,6 +222,7 @@ class JumpFilterTick(LeafSystem):
 
     @property
     def params(self) -> hf.JumpFilterParams:
+        """The jump filter's parameters."""
         return self._params
 
     def _step(self, context) -> tuple[list[float] | None, list[float]]:
@@ -278,7 +280,6 @@ class HandCommandFilter(BundledOutputs):
     rate ḋ (m/s), after this tick: what the pattern generator needs to
     predict where the output goes while the command holds
     (:class:`handwalk.walking.fast_method.ExtrapolatedHands`).
-    Output ``next_state`` (48): the state after this tick.
     State (discrete, 48): per hand the last raw command and the position and
     rotation deficits with their rates, starting from ``initial_hand_poses``
     (where the robot's hands are at t = 0) and zero deficits.
@@ -292,4 +293,5 @@ class HandCommandFilter(BundledOutputs):
 
     @property
     def params(self) -> hf.JumpFilterParams:
+        """The jump filter's parameters."""
         return self.leaf.params

@@ -56,9 +56,9 @@ controllers read, so the time-dependent reading would be computed twice a
 tick; the metrics replay :class:`EncoderModel` on the logged state);
 the IMU's noise is one port (:data:`IMU_NOISE_SIZES`) added to the C++
 Gyroscope's and Accelerometer's readings; the F/T compute the stacked
-``wrenches`` port once per tick (the single-sensor ports slice its cached
-value), because pydrake converts the plant's reaction-force list to Python
-whole. The ZMP's arithmetic is one compiled kernel
+``wrenches`` port once per tick, split into the single sensors' ports by a
+C++ Demultiplexer (:mod:`handwalk.systems.bundled`), because pydrake
+converts the plant's reaction-force list to Python whole. The ZMP's arithmetic is one compiled kernel
 (:mod:`handwalk.walking.foot_zmp`). ``python examples/bench_sensors.py``
 measures what each reading costs, and ``handwalk bench --only overhead``
 where a scenario's time goes.
@@ -487,19 +487,13 @@ class ForceTorqueReadout(LeafSystem):
     computed once a tick; :class:`ForceTorqueSensors` is the system to use,
     and documents it."""
 
-    def __init__(
-        self,
-        plant: MultibodyPlant,
-        model,
-        force_n: float = 0.0,
-        torque_nm: float = 0.0,
-        seed: int = 0,
-        period_s: float | None = None,
-        force_bias_n: float = 0.0,
-        torque_bias_nm: float = 0.0,
-    ):
+    def __init__(self, plant: MultibodyPlant, model, noise: tuple[float, float], seed: int,
+                 period_s: float | None, bias: tuple[float, float]):
+        """``noise`` and ``bias``: the (force (N), torque (N·m)) standard
+        deviations of :class:`ForceTorqueSensors`."""
         super().__init__()
         self.set_name("force_torque_readout")
+        (force_n, torque_nm), (force_bias_n, torque_bias_nm) = noise, bias
         if not plant.is_finalized():
             raise ValueError("the F/T sensors need a finalized plant")
         self._period = _check_period(period_s if period_s is not None else plant.time_step())
@@ -571,15 +565,17 @@ class ForceTorqueSensors(BundledOutputs):
     (the list of all reaction forces is converted to Python then); a C++
     Demultiplexer splits them into the single sensors' ports.
 
-    Keyword arguments (``noise``), those of :class:`ForceTorqueReadout`:
-    white noise ``force_n`` and ``torque_nm`` (N, N·m) per channel, seeded
-    by ``seed`` per tick of ``period_s`` (default: the plant's step), and a
-    constant offset per channel drawn once, ``force_bias_n`` and
+    Noise: white, ``force_n`` and ``torque_nm`` (N, N·m) per channel, seeded
+    by ``seed`` per tick of ``period_s`` (default: the plant's step); bias:
+    a constant offset per channel drawn once, ``force_bias_n`` and
     ``torque_bias_nm``.
     """
 
-    def __init__(self, plant: MultibodyPlant, model, **noise):
-        readout = ForceTorqueReadout(plant, model, **noise)
+    def __init__(self, plant: MultibodyPlant, model, *, force_n: float = 0.0, torque_nm: float = 0.0,
+                 seed: int = 0, period_s: float | None = None, force_bias_n: float = 0.0,
+                 torque_bias_nm: float = 0.0):
+        readout = ForceTorqueReadout(plant, model, (force_n, torque_nm), seed, period_s,
+                                     (force_bias_n, torque_bias_nm))
         super().__init__(readout, "wrenches", FT_LAYOUT, "force_torque", export_bundle=True)
 
     @property
