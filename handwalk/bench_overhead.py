@@ -232,9 +232,7 @@ def set_plant_alone_initial_conditions(scenario, robot, posture, root_context) -
     q = plant.GetPositions(ctx)
     robot.index.write_positions(q, posture.X_WT, posture.joints)
     plant.SetPositions(ctx, q)
-    err = scenario.model_error
-    if err.changes_mass:
-        apply_mass_error(plant, ctx, robot.model, err)
+    apply_mass_error(plant, ctx, robot.model, scenario.model_error)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -330,9 +328,7 @@ def set_plant_replay_initial_conditions(scenario, robot, recording: PlantInputRe
     plant = robot.plant
     ctx = plant.GetMyMutableContextFromRoot(root_context)
     plant.SetPositionsAndVelocities(ctx, recording.initial_state)
-    err = scenario.model_error
-    if err.changes_mass:
-        apply_mass_error(plant, ctx, robot.model, err)
+    apply_mass_error(plant, ctx, robot.model, scenario.model_error)
 
 
 def _simulator(diagram, initialize):

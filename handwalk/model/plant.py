@@ -154,8 +154,11 @@ def apply_mass_error(plant: MultibodyPlant, plant_context, model: ModelInstanceI
     """Writes the mass part of ``err`` into the plant context's parameters.
 
     Drake keeps mass properties as context parameters, so the error is set on
-    the simulated plant's context after the Diagram is built.
+    the simulated plant's context after the Diagram is built. An error that
+    changes no mass (:attr:`ModelError.changes_mass`) leaves them untouched.
     """
+    if not err.changes_mass:
+        return
     offset = np.asarray(err.com_offset, dtype=float)
     for link in spec.LINKS:
         body = plant.GetBodyByName(link.name, model)

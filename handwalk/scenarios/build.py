@@ -582,6 +582,4 @@ def set_initial_conditions(built: BuiltScenario, root_context) -> None:
     q = plant.GetPositions(ctx)  # keeps the world objects' default poses
     built.robot.index.write_positions(q, built.posture.X_WT, built.posture.joints)
     plant.SetPositions(ctx, q)
-    err = built.scenario.model_error
-    if err.changes_mass:
-        apply_mass_error(plant, ctx, built.robot.model, err)
+    apply_mass_error(plant, ctx, built.robot.model, built.scenario.model_error)

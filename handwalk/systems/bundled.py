@@ -13,6 +13,7 @@ they would see on the leaf (the sensors' encoders do the same,
 
 from __future__ import annotations
 
+import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
@@ -20,6 +21,12 @@ from pydrake.systems.primitives import Demultiplexer
 def bundle_size(layout) -> int:
     """The size of a bundle of ``layout``: ((name, size), ...)."""
     return sum(size for _, size in layout)
+
+
+def part_slices(layout) -> list[slice]:
+    """Where each part of ``layout`` lies in its bundle, in order."""
+    ends = np.cumsum([size for _, size in layout])
+    return [slice(int(end - size), int(end)) for (_, size), end in zip(layout, ends)]
 
 
 class BundledOutputs(Diagram):

@@ -15,7 +15,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.kinematics.rotations import is_rotation
-from handwalk.systems.bundled import BundledOutputs, bundle_size
+from handwalk.systems.bundled import BundledOutputs, bundle_size, part_slices
 from handwalk.systems.hand_pose_vector import HAND_COMMAND_SIZE, HAND_SLOT
 from handwalk.walking import hand_filter as hf
 from handwalk.walking.gait import StepPlan, walking_frame
@@ -193,7 +193,7 @@ _FILTER_HAND_SIZE = 24
 #: the tick, which only the update reads, is no port.
 FILTER_LAYOUT = (("desired_hand_poses", HAND_COMMAND_SIZE), ("position_deficit", 12),
                  (None, 2 * _FILTER_HAND_SIZE))
-_NEXT_STATE = slice(HAND_COMMAND_SIZE + 12, None)
+_NEXT_STATE = part_slices(FILTER_LAYOUT)[2]
 
 
 class JumpFilterTick(LeafSystem):

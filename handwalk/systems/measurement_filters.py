@@ -21,7 +21,7 @@ from pydrake.systems.framework import LeafSystem
 
 from handwalk.constants import CONTROL_PERIOD_S
 from handwalk.model import spec
-from handwalk.systems.bundled import BundledOutputs, bundle_size
+from handwalk.systems.bundled import BundledOutputs, bundle_size, part_slices
 from handwalk.systems.sensors import (
     FOOT_ROWS,
     FT_SENSORS,
@@ -44,6 +44,8 @@ UNLOADED_SETTLE_S = 0.05
 #: in order, and the output ports of :class:`MeasuredZmp`: (name, size).
 READING_LAYOUT = (("p_WZ_xy", 2), ("p_WZ", 3), ("foot_normal_forces", 2), ("foot_cops", 4),
                   ("wrenches", 6 * len(FT_SENSORS)))
+#: Where the low-passed p_WZ_xy, which the update keeps, lies in the reading.
+_FILTERED = part_slices(READING_LAYOUT)[0]
 
 
 class ZmpReadingFilter(LeafSystem):
@@ -98,7 +100,7 @@ class ZmpReadingFilter(LeafSystem):
         output.SetFromVector(np.concatenate([u, p_WZ, normals, cops.reshape(4), tared]))
 
     def _update(self, context, discrete_state):
-        discrete_state.get_mutable_value(self._y)[:] = self._reading.Eval(context)[:2]
+        discrete_state.get_mutable_value(self._y)[:] = self._reading.Eval(context)[_FILTERED]
         discrete_state.get_mutable_value(self._primed)[0] = 1.0
         if self._learns_tare:
             learn_foot_tares(
