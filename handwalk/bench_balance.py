@@ -20,6 +20,11 @@ are independent (:func:`push_cells`).
 - **CoP margin**: the true CoP's distance inside the support polygon (mm),
   at touchdowns (the :data:`TOUCHDOWN_WINDOW_S` after a foot lands) and in
   single support, separately, of every walk run.
+- **Pushes while walking**: the shipped walks of :data:`WALKING_GAITS`
+  (forward, sideways, turning), each pushed once at each direction's target
+  impulse, at the same 4 phases of the same step, and run to the walk's
+  end (:func:`walking_push_run`): the stepping-in-place targets, asked of a
+  robot that is going somewhere.
 """
 
 from __future__ import annotations
@@ -48,6 +53,8 @@ GAIN_SCALES = (0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.5, 2.0)
 MASS_SCALES = (0.8, 0.9, 1.0, 1.1, 1.2)
 #: The CoP margin counts as "at touchdown" for this long after a landing (s).
 TOUCHDOWN_WINDOW_S = 0.1
+#: The shipped walks pushed while walking (scenario names under diagrams/).
+WALKING_GAITS = ("walk_forward", "walk_side", "walk_turn")
 
 
 def target_impulse(direction_deg: float) -> float:
@@ -58,11 +65,12 @@ def target_impulse(direction_deg: float) -> float:
     return 1.0 / math.hypot(math.cos(a) / along, math.sin(a) / TARGET_SIDEWAYS)
 
 
-def _base():
+def _base(name: str = "fixed_hand"):
+    """The shipped scenario ``name`` (under diagrams/)."""
     from handwalk.model.robot import diagrams_dir
     from handwalk.scenarios.schema import load_scenario
 
-    return load_scenario(diagrams_dir() / "fixed_hand.yaml")
+    return load_scenario(diagrams_dir() / f"{name}.yaml")
 
 
 def push_time(phase: float, base=None) -> float:
@@ -147,20 +155,69 @@ def after_push_errors_mm(series: dict, keep: np.ndarray) -> dict:
     }
 
 
-def push_run(direction_deg: float, phase: float, impulse_n_s: float, feedback: bool) -> dict:
-    """One pushed run: ``fixed_hand`` pushed at the torso for
+def _pushed(base, direction_deg: float, phase: float, impulse_n_s: float, feedback: bool, duration_s: float):
+    """``base`` with the feedback on or off, pushed at the torso for
     :data:`PUSH_DURATION_S` with ``impulse_n_s`` (N·s) in ``direction_deg``
-    at ``phase`` of the step cycle, ended :data:`AFTER_PUSH_S` later."""
+    at ``phase`` of step :data:`PUSHED_STEP`'s cycle, and ended at
+    ``duration_s`` (s); and the push's start (s)."""
     from handwalk.scenarios.schema import PushConfig
 
-    base = _base()
     t_push = push_time(phase, base)
     f = impulse_n_s / PUSH_DURATION_S
     a = math.radians(direction_deg)
     push = PushConfig(time_s=t_push, duration_s=PUSH_DURATION_S, force_n=[f * math.cos(a), f * math.sin(a), 0.0])
-    scenario = dataclasses.replace(_with_feedback(base, feedback), duration_s=t_push + AFTER_PUSH_S, push=push)
+    return dataclasses.replace(_with_feedback(base, feedback), duration_s=duration_s(t_push), push=push), t_push
+
+
+def push_run(direction_deg: float, phase: float, impulse_n_s: float, feedback: bool) -> dict:
+    """One pushed run: ``fixed_hand`` pushed at the torso for
+    :data:`PUSH_DURATION_S` with ``impulse_n_s`` (N·s) in ``direction_deg``
+    at ``phase`` of the step cycle, ended :data:`AFTER_PUSH_S` later."""
+    scenario, t_push = _pushed(_base(), direction_deg, phase, impulse_n_s, feedback, lambda t: t + AFTER_PUSH_S)
     return {"impulse_n_s": impulse_n_s, "push_time_s": round(t_push, 3),
             **_outcome(scenario, after_s=t_push)}
+
+
+def walking_push_run(gait: str, direction_deg: float, phase: float, feedback: bool) -> dict:
+    """One push while walking: the shipped walk ``gait`` (a scenario name,
+    :data:`WALKING_GAITS`) pushed as :func:`push_run` pushes, with the
+    direction's :func:`target_impulse`, and run to the walk's end (its own
+    duration, or :data:`AFTER_PUSH_S` after the push if that is later). A
+    walk that recovers from the push but falls some steps later counts as
+    a fall."""
+    base = _base(gait)
+    impulse = target_impulse(direction_deg)
+    scenario, t_push = _pushed(base, direction_deg, phase, impulse, feedback,
+                               lambda t: max(base.duration_s, t + AFTER_PUSH_S))
+    return {"gait": gait, "direction_deg": direction_deg, "phase": phase, "feedback": feedback,
+            "impulse_n_s": round(impulse, 2), "push_time_s": round(t_push, 3),
+            **_outcome(scenario, after_s=t_push)}
+
+
+def walking_push_cells(gaits=WALKING_GAITS, directions=DIRECTIONS_DEG,
+                       phases=PHASES) -> list[tuple[str, float, float, bool]]:
+    """The independent runs of the pushes while walking: (gait, direction,
+    phase, feedback)."""
+    return [(g, d, p, fb) for g in gaits for fb in (True, False) for p in phases for d in directions]
+
+
+def walking_push_summary(rows: list[dict]) -> dict:
+    """Per gait and overall, how many pushed walks survive with the feedback
+    and without it, out of how many; and whether the feedback survives every
+    push that the open loop survives (the same gait, direction and phase)."""
+    def count(mine):
+        return {"survived": sum(not r["fell"] for r in mine), "runs": len(mine)}
+
+    out: dict = {}
+    for gait in sorted({r["gait"] for r in rows}) + [None]:
+        mine = [r for r in rows if gait is None or r["gait"] == gait]
+        out[gait or "all"] = {key: count([r for r in mine if r["feedback"] == fb])
+                              for key, fb in (("feedback", True), ("no_feedback", False))}
+    by_case = {(r["gait"], r["direction_deg"], r["phase"], r["feedback"]): r["fell"] for r in rows}
+    out["feedback_survives_where_open_loop_does"] = all(
+        not by_case[(g, d, p, True)] for (g, d, p, fb), fell in by_case.items()
+        if not fb and not fell and (g, d, p, True) in by_case)
+    return out
 
 
 #: A bisection's survival counts once the impulses below it, this far apart
@@ -327,17 +384,21 @@ def balance_bench(
     gain_scales=GAIN_SCALES,
     mass_scales=MASS_SCALES,
     workers: int = 2,
+    walking_gaits=WALKING_GAITS,
 ) -> dict:
-    """The push sweep, the servo-gain and mass ranges and the CoP margins,
-    feedback on and off; with ``out_dir``, the polar plot ``pushes.png``.
+    """The push sweep, the servo-gain and mass ranges, the CoP margins and
+    the pushes while walking (in ``walking_gaits``, at ``directions`` and
+    ``phases``), feedback on and off; with ``out_dir``, the polar plot
+    ``pushes.png``.
 
-    The cells' bisections and the walks are independent runs: ``workers``
-    processes (a Dask LocalCluster, as for ``handwalk sweep``) run them side
-    by side; 1 runs them here, one by one."""
+    The cells' bisections, the walks and the pushed walks are independent
+    runs: ``workers`` processes (a Dask LocalCluster, as for ``handwalk
+    sweep``) run them side by side; 1 runs them here, one by one."""
     cell_args = push_cells(directions, phases)
     walk_args = [(fb, g, 1.0) for fb in (True, False) for g in gain_scales]
     walk_args += [(fb, 1.0, m) for fb in (True, False) for m in mass_scales]
-    cells, walk_rows = _run_all(cell_args, probes, walk_args, workers)
+    walking_args = walking_push_cells(walking_gaits, directions, phases)
+    cells, walk_rows, walking_rows = _run_all(cell_args, probes, walk_args, workers, walking_args)
     on = {(c["direction_deg"], c["phase"]): c["survived_n_s"] for c in cells if c["feedback"]}
     off = {(c["direction_deg"], c["phase"]): c["survived_n_s"] for c in cells if not c["feedback"]}
     bisected = {fb: {(c["direction_deg"], c["phase"]): c["bisection_survived_n_s"] for c in cells
@@ -360,6 +421,7 @@ def balance_bench(
             c["survived_n_s"] >= c["target_n_s"] - 1e-9 for c in cells if c["feedback"]
         ),
         "walks": walks,
+        "walking_pushes": {**walking_push_summary(walking_rows), "runs": walking_rows},
     }
     for feedback in (True, False):
         key = "feedback" if feedback else "no_feedback"
@@ -373,24 +435,28 @@ def balance_bench(
     return out
 
 
-def _run_all(cell_args, probes: int, walk_args, workers: int) -> tuple[list[dict], list[dict]]:
-    """Every cell's :func:`survived_impulse` and every :func:`walk_run`, in
-    order, on ``workers`` processes (1: in this one)."""
+def _run_all(cell_args, probes: int, walk_args, workers: int,
+             walking_args=()) -> tuple[list[dict], list[dict], list[dict]]:
+    """Every cell's :func:`survived_impulse`, every :func:`walk_run` and
+    every :func:`walking_push_run`, in order, on ``workers`` processes (1:
+    in this one)."""
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     if workers == 1:
         return ([survived_impulse(d, p, fb, probes) for d, p, fb in cell_args],
-                [walk_run(fb, gain_scale=g, mass_scale=m) for fb, g, m in walk_args])
+                [walk_run(fb, gain_scale=g, mass_scale=m) for fb, g, m in walk_args],
+                [walking_push_run(*a) for a in walking_args])
     from handwalk.sweep import dask_client
 
     with dask_client(workers, None) as (client, _):
         cells = client.map(survived_impulse, *zip(*cell_args), [probes] * len(cell_args), pure=False) \
             if cell_args else []
         walks = client.map(walk_run, *zip(*walk_args), pure=False) if walk_args else []
-        return client.gather(cells), client.gather(walks)
+        walking = client.map(walking_push_run, *zip(*walking_args), pure=False) if walking_args else []
+        return client.gather(cells), client.gather(walks), client.gather(walking)
 
 
-if __name__ == "__main__":  # a reduced run: python -m handwalk.bench_balance OUT [directions] [phases] [probes]
+if __name__ == "__main__":  # a reduced run: python -m handwalk.bench_balance OUT [directions] [phases] [probes] [gains] [masses] [gaits]
     import sys
 
     def _floats(k, default):
@@ -400,4 +466,5 @@ if __name__ == "__main__":  # a reduced run: python -m handwalk.bench_balance OU
     dirs, phs = _floats(2, DIRECTIONS_DEG), _floats(3, PHASES)
     n = int(sys.argv[4]) if len(sys.argv) > 4 else 5
     gains, masses = _floats(5, GAIN_SCALES), _floats(6, MASS_SCALES)
-    write_json(out / "bench_balance.json", balance_bench(out, dirs, phs, n, gains, masses))
+    gaits = tuple(x for x in sys.argv[7].split(",") if x) if len(sys.argv) > 7 else WALKING_GAITS
+    write_json(out / "bench_balance.json", balance_bench(out, dirs, phs, n, gains, masses, walking_gaits=gaits))

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from handwalk.bench_balance import _range_walked, cop_margins_mm, push_cells, target_impulse
+from handwalk.bench_balance import (PHASES, WALKING_GAITS, _range_walked, cop_margins_mm, push_cells, target_impulse,
+                                    walking_push_cells, walking_push_summary)
 from handwalk.systems.contact_monitor import FOOT_COLUMN, FOOT_SUPPORT_N, MONITOR_SIZE
 
 
@@ -71,13 +72,61 @@ def test_the_bench_gathers_cells_and_walks_in_argument_order(monkeypatch):
 
     monkeypatch.setattr(bb, "survived_impulse", lambda d, p, fb, probes: {"cell": (d, p, fb, probes)})
     monkeypatch.setattr(bb, "walk_run", lambda fb, gain_scale, mass_scale: {"walk": (fb, gain_scale, mass_scale)})
+    monkeypatch.setattr(bb, "walking_push_run", lambda g, d, p, fb: {"walking": (g, d, p, fb)})
     cells = bb.push_cells((0.0, 90.0), (0.5,))
     walks = [(True, 0.5, 1.0), (False, 1.0, 0.9)]
-    got_cells, got_walks = bb._run_all(cells, 3, walks, workers=1)
+    walking = bb.walking_push_cells(("walk_side",), (45.0,), (0.0, 0.25))
+    got_cells, got_walks, got_walking = bb._run_all(cells, 3, walks, workers=1, walking_args=walking)
     assert [c["cell"] for c in got_cells] == [(*c, 3) for c in cells]
     assert [w["walk"] for w in got_walks] == walks
+    assert [w["walking"] for w in got_walking] == walking
     with pytest.raises(ValueError):
         bb._run_all(cells, 3, walks, workers=0)
+
+
+def test_the_pushed_walks_are_independent_and_complete():
+    runs = walking_push_cells(("walk_forward", "walk_turn"), (0.0, 90.0, 180.0), (0.0, 0.5))
+    assert len(runs) == len(set(runs)) == 2 * 3 * 2 * 2
+
+
+@pytest.mark.parametrize("gait", WALKING_GAITS)
+def test_each_walk_is_pushed_inside_its_pushed_step_and_runs_past_the_push(gait):
+    """The push starts at the phase's fraction of the pushed step, ends
+    before that step's cycle does, and the walk runs AFTER_PUSH_S beyond it
+    (its own duration is longer)."""
+    from handwalk.bench_balance import PUSH_DURATION_S, PUSHED_STEP, AFTER_PUSH_S, _base, _pushed
+
+    base = _base(gait)
+    w = base.walking
+    step_start = w.start_s + PUSHED_STEP * w.period_s
+    assert PUSHED_STEP + 1 <= w.num_steps
+    for phase in PHASES:
+        scenario, t = _pushed(base, 90.0, phase, 15.0, True, lambda t: max(base.duration_s, t + AFTER_PUSH_S))
+        assert t == pytest.approx(step_start + phase * w.period_s)
+        assert t + PUSH_DURATION_S < step_start + w.period_s
+        assert scenario.duration_s >= t + AFTER_PUSH_S and scenario.duration_s == base.duration_s
+        assert scenario.push.force_n[1] * PUSH_DURATION_S == pytest.approx(15.0)
+        assert abs(scenario.push.force_n[0]) < 1e-9 and scenario.compensator.feedback
+
+
+def _row(gait, d, p, fb, fell):
+    return {"gait": gait, "direction_deg": d, "phase": p, "feedback": fb, "fell": fell}
+
+
+def test_the_walking_summary_counts_and_compares_case_by_case():
+    rows = [_row("a", 0.0, 0.0, True, False), _row("a", 0.0, 0.0, False, True),
+            _row("a", 90.0, 0.0, True, False), _row("a", 90.0, 0.0, False, False),
+            _row("b", 0.0, 0.5, True, True), _row("b", 0.0, 0.5, False, True)]
+    out = walking_push_summary(rows)
+    assert out["a"] == {"feedback": {"survived": 2, "runs": 2}, "no_feedback": {"survived": 1, "runs": 2}}
+    assert out["b"] == {"feedback": {"survived": 0, "runs": 1}, "no_feedback": {"survived": 0, "runs": 1}}
+    assert out["all"]["feedback"] == {"survived": 2, "runs": 3}
+    assert out["feedback_survives_where_open_loop_does"]
+    # The open loop survives a push the feedback falls from: the case decides, not the count.
+    rows[2]["fell"] = True
+    rows[4]["fell"] = False
+    out = walking_push_summary(rows)
+    assert out["all"]["feedback"]["survived"] == 2 and not out["feedback_survives_where_open_loop_does"]
 
 
 @pytest.mark.parametrize("threshold,target", [(17.3, 19.0), (31.0, 19.0), (0.4, 15.0), (45.0, 18.0)])
