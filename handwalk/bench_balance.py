@@ -1,12 +1,15 @@
 """The balance bench: pushes, softer and heavier robots, and the CoP margin,
 with the compensator's feedback on and off.
 
-Everything here is stepping in place with the right hand fixed in world
-(``fixed_hand``). Each figure comes from independent runs: one run is one
-call of :func:`push_run` or :func:`walk_run` on plain arguments, returning a
-JSON-able dict, so that a sweep can hand the runs to parallel workers. The
-bisection of one (direction, phase, setting) cell is sequential; the cells
-are independent (:func:`push_cells`).
+All but the last item is stepping in place with the right hand fixed in
+world (``fixed_hand``). Each figure comes from independent runs: one run is
+one call of :func:`push_run`, :func:`walk_run` or :func:`walking_push_run`
+on plain arguments, returning a JSON-able dict, so that a sweep can hand
+the runs to parallel workers. The bisection of one (direction, phase,
+setting) cell is sequential; the cells are independent (:func:`push_cells`).
+
+Push directions are world axes: 0° along world +x (the robot's forward
+where it starts), 90° along +y (its left).
 
 - **Pushes**: a 0.1 s constant force on the torso in each of 8 directions
   (0° forward, 90° to the left), at 4 phases of the step cycle (fractions of
@@ -24,13 +27,17 @@ are independent (:func:`push_cells`).
   (forward, sideways, turning), each pushed once at each direction's target
   impulse, at the same 4 phases of the same step, and run to the walk's
   end (:func:`walking_push_run`): the stepping-in-place targets, asked of a
-  robot that is going somewhere.
+  robot that is going somewhere. The directions stay world axes: by the
+  pushed step ``walk_turn`` has taken two of its 20° turns, and ``walk_side`` and
+  ``walk_turn`` swing their left foot first, so in the pushed step they
+  stand on the foot that ``fixed_hand`` swings.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -65,12 +72,18 @@ def target_impulse(direction_deg: float) -> float:
     return 1.0 / math.hypot(math.cos(a) / along, math.sin(a) / TARGET_SIDEWAYS)
 
 
+def _scenario_path(name: str) -> Path:
+    """The file of the shipped scenario ``name`` (under diagrams/)."""
+    from handwalk.model.robot import diagrams_dir
+
+    return diagrams_dir() / f"{name}.yaml"
+
+
 def _base(name: str = "fixed_hand"):
     """The shipped scenario ``name`` (under diagrams/)."""
-    from handwalk.model.robot import diagrams_dir
     from handwalk.scenarios.schema import load_scenario
 
-    return load_scenario(diagrams_dir() / f"{name}.yaml")
+    return load_scenario(_scenario_path(name))
 
 
 def push_time(phase: float, base=None) -> float:
@@ -155,18 +168,19 @@ def after_push_errors_mm(series: dict, keep: np.ndarray) -> dict:
     }
 
 
-def _pushed(base, direction_deg: float, phase: float, impulse_n_s: float, feedback: bool, duration_s: float):
+def _pushed(base, direction_deg: float, phase: float, impulse_n_s: float, feedback: bool,
+            end_s: Callable[[float], float]):
     """``base`` with the feedback on or off, pushed at the torso for
     :data:`PUSH_DURATION_S` with ``impulse_n_s`` (N·s) in ``direction_deg``
-    at ``phase`` of step :data:`PUSHED_STEP`'s cycle, and ended at
-    ``duration_s`` (s); and the push's start (s)."""
+    (world) at ``phase`` of step :data:`PUSHED_STEP`'s cycle, and ended at
+    ``end_s(t_push)`` (s) for the push's start t_push (s); and t_push."""
     from handwalk.scenarios.schema import PushConfig
 
     t_push = push_time(phase, base)
     f = impulse_n_s / PUSH_DURATION_S
     a = math.radians(direction_deg)
     push = PushConfig(time_s=t_push, duration_s=PUSH_DURATION_S, force_n=[f * math.cos(a), f * math.sin(a), 0.0])
-    return dataclasses.replace(_with_feedback(base, feedback), duration_s=duration_s(t_push), push=push), t_push
+    return dataclasses.replace(_with_feedback(base, feedback), duration_s=end_s(t_push), push=push), t_push
 
 
 def push_run(direction_deg: float, phase: float, impulse_n_s: float, feedback: bool) -> dict:
@@ -178,17 +192,23 @@ def push_run(direction_deg: float, phase: float, impulse_n_s: float, feedback: b
             **_outcome(scenario, after_s=t_push)}
 
 
-def walking_push_run(gait: str, direction_deg: float, phase: float, feedback: bool) -> dict:
-    """One push while walking: the shipped walk ``gait`` (a scenario name,
-    :data:`WALKING_GAITS`) pushed as :func:`push_run` pushes, with the
-    direction's :func:`target_impulse`, and run to the walk's end (its own
-    duration, or :data:`AFTER_PUSH_S` after the push if that is later). A
-    walk that recovers from the push but falls some steps later counts as
-    a fall."""
+def walking_push_scenario(gait: str, direction_deg: float, phase: float, feedback: bool):
+    """The shipped walk ``gait`` (a scenario name, :data:`WALKING_GAITS`)
+    pushed as :func:`push_run` pushes, with the direction's
+    :func:`target_impulse`, and run to the walk's end (its own duration, or
+    :data:`AFTER_PUSH_S` after the push if that is later); and the push's
+    start (s) and impulse (N·s)."""
     base = _base(gait)
     impulse = target_impulse(direction_deg)
     scenario, t_push = _pushed(base, direction_deg, phase, impulse, feedback,
                                lambda t: max(base.duration_s, t + AFTER_PUSH_S))
+    return scenario, t_push, impulse
+
+
+def walking_push_run(gait: str, direction_deg: float, phase: float, feedback: bool) -> dict:
+    """One push while walking (:func:`walking_push_scenario`). A walk that
+    recovers from the push but falls some steps later counts as a fall."""
+    scenario, t_push, impulse = walking_push_scenario(gait, direction_deg, phase, feedback)
     return {"gait": gait, "direction_deg": direction_deg, "phase": phase, "feedback": feedback,
             "impulse_n_s": round(impulse, 2), "push_time_s": round(t_push, 3),
             **_outcome(scenario, after_s=t_push)}
@@ -204,7 +224,8 @@ def walking_push_cells(gaits=WALKING_GAITS, directions=DIRECTIONS_DEG,
 def walking_push_summary(rows: list[dict]) -> dict:
     """Per gait and overall, how many pushed walks survive with the feedback
     and without it, out of how many; and whether the feedback survives every
-    push that the open loop survives (the same gait, direction and phase)."""
+    push that the open loop survives (the same gait, direction and phase;
+    None where no case was run both ways)."""
     def count(mine):
         return {"survived": sum(not r["fell"] for r in mine), "runs": len(mine)}
 
@@ -214,9 +235,9 @@ def walking_push_summary(rows: list[dict]) -> dict:
         out[gait or "all"] = {key: count([r for r in mine if r["feedback"] == fb])
                               for key, fb in (("feedback", True), ("no_feedback", False))}
     by_case = {(r["gait"], r["direction_deg"], r["phase"], r["feedback"]): r["fell"] for r in rows}
+    both = [case for (*case, fb) in by_case if not fb and (*case, True) in by_case]
     out["feedback_survives_where_open_loop_does"] = all(
-        not by_case[(g, d, p, True)] for (g, d, p, fb), fell in by_case.items()
-        if not fb and not fell and (g, d, p, True) in by_case)
+        not by_case[(*case, True)] for case in both if not by_case[(*case, False)]) if both else None
     return out
 
 
@@ -397,6 +418,9 @@ def balance_bench(
     cell_args = push_cells(directions, phases)
     walk_args = [(fb, g, 1.0) for fb in (True, False) for g in gain_scales]
     walk_args += [(fb, 1.0, m) for fb in (True, False) for m in mass_scales]
+    unknown = [g for g in walking_gaits if not _scenario_path(g).is_file()]
+    if unknown:
+        raise ValueError(f"no shipped walk named {', '.join(unknown)} (scenarios under diagrams/)")
     walking_args = walking_push_cells(walking_gaits, directions, phases)
     cells, walk_rows, walking_rows = _run_all(cell_args, probes, walk_args, workers, walking_args)
     on = {(c["direction_deg"], c["phase"]): c["survived_n_s"] for c in cells if c["feedback"]}
@@ -421,7 +445,8 @@ def balance_bench(
             c["survived_n_s"] >= c["target_n_s"] - 1e-9 for c in cells if c["feedback"]
         ),
         "walks": walks,
-        "walking_pushes": {**walking_push_summary(walking_rows), "runs": walking_rows},
+        "walking_pushes": {"gaits": list(walking_gaits), **walking_push_summary(walking_rows),
+                           "runs": walking_rows},
     }
     for feedback in (True, False):
         key = "feedback" if feedback else "no_feedback"

@@ -1,5 +1,7 @@
 """The balance bench's own arithmetic (no simulation)."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -85,28 +87,38 @@ def test_the_bench_gathers_cells_and_walks_in_argument_order(monkeypatch):
 
 
 def test_the_pushed_walks_are_independent_and_complete():
-    runs = walking_push_cells(("walk_forward", "walk_turn"), (0.0, 90.0, 180.0), (0.0, 0.5))
-    assert len(runs) == len(set(runs)) == 2 * 3 * 2 * 2
+    gaits, directions, phases = ("walk_forward", "walk_turn"), (0.0, 90.0, 180.0), (0.0, 0.5)
+    runs = walking_push_cells(gaits, directions, phases)
+    assert len(runs) == len(set(runs))
+    assert set(runs) == set(itertools.product(gaits, directions, phases, (True, False)))
 
 
 @pytest.mark.parametrize("gait", WALKING_GAITS)
-def test_each_walk_is_pushed_inside_its_pushed_step_and_runs_past_the_push(gait):
-    """The push starts at the phase's fraction of the pushed step, ends
-    before that step's cycle does, and the walk runs AFTER_PUSH_S beyond it
-    (its own duration is longer)."""
-    from handwalk.bench_balance import PUSH_DURATION_S, PUSHED_STEP, AFTER_PUSH_S, _base, _pushed
+@pytest.mark.parametrize("feedback", [True, False])
+def test_each_walk_is_pushed_inside_its_pushed_step_and_runs_to_its_end(gait, feedback):
+    """The push starts at the phase's fraction of the pushed step (the
+    walk's own start and period), ends before that step's cycle does, gives
+    the direction's target impulse along it, and the walk runs to its own
+    end, at least AFTER_PUSH_S beyond the push; the feedback is as asked."""
+    from handwalk.bench_balance import AFTER_PUSH_S, PUSH_DURATION_S, PUSHED_STEP, _base, walking_push_scenario
 
     base = _base(gait)
     w = base.walking
     step_start = w.start_s + PUSHED_STEP * w.period_s
     assert PUSHED_STEP + 1 <= w.num_steps
     for phase in PHASES:
-        scenario, t = _pushed(base, 90.0, phase, 15.0, True, lambda t: max(base.duration_s, t + AFTER_PUSH_S))
-        assert t == pytest.approx(step_start + phase * w.period_s)
-        assert t + PUSH_DURATION_S < step_start + w.period_s
-        assert scenario.duration_s >= t + AFTER_PUSH_S and scenario.duration_s == base.duration_s
-        assert scenario.push.force_n[1] * PUSH_DURATION_S == pytest.approx(15.0)
-        assert abs(scenario.push.force_n[0]) < 1e-9 and scenario.compensator.feedback
+        for direction in (90.0, 225.0):
+            scenario, t, impulse = walking_push_scenario(gait, direction, phase, feedback)
+            assert t == pytest.approx(step_start + phase * w.period_s)
+            assert t + PUSH_DURATION_S < step_start + w.period_s
+            assert scenario.duration_s == max(base.duration_s, t + AFTER_PUSH_S) >= t + AFTER_PUSH_S
+            assert impulse == pytest.approx(target_impulse(direction))
+            force = np.array(scenario.push.force_n)
+            assert np.linalg.norm(force) * PUSH_DURATION_S == pytest.approx(impulse)
+            a = np.radians(direction)
+            assert force[:2] / np.linalg.norm(force) == pytest.approx([np.cos(a), np.sin(a)], abs=1e-12)
+            assert force[2] == 0.0 and scenario.compensator.feedback is feedback
+            assert scenario.walking == w  # the walk itself is the shipped one
 
 
 def _row(gait, d, p, fb, fell):
@@ -126,7 +138,20 @@ def test_the_walking_summary_counts_and_compares_case_by_case():
     rows[2]["fell"] = True
     rows[4]["fell"] = False
     out = walking_push_summary(rows)
-    assert out["all"]["feedback"]["survived"] == 2 and not out["feedback_survives_where_open_loop_does"]
+    assert out["all"]["feedback"]["survived"] == 2 and out["feedback_survives_where_open_loop_does"] is False
+    # Nothing run both ways: no comparison to make.
+    assert walking_push_summary([r for r in rows if r["feedback"]])["feedback_survives_where_open_loop_does"] is None
+
+
+def test_the_bench_refuses_an_unknown_walk_before_it_runs_anything(monkeypatch):
+    import handwalk.bench_balance as bb
+
+    def never(*args, **kwargs):
+        raise AssertionError("ran before checking the gaits")
+
+    monkeypatch.setattr(bb, "_run_all", never)
+    with pytest.raises(ValueError, match="walk_nowhere"):
+        bb.balance_bench(None, walking_gaits=("walk_forward", "walk_nowhere"))
 
 
 @pytest.mark.parametrize("threshold,target", [(17.3, 19.0), (31.0, 19.0), (0.4, 15.0), (45.0, 18.0)])
