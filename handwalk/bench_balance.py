@@ -217,8 +217,8 @@ def walking_push_run(gait: str, direction_deg: float, phase: float, feedback: bo
 def walking_push_cells(gaits=WALKING_GAITS, directions=DIRECTIONS_DEG,
                        phases=PHASES) -> list[tuple[str, float, float, bool]]:
     """The independent runs of the pushes while walking: (gait, direction,
-    phase, feedback)."""
-    return [(g, d, p, fb) for g in gaits for fb in (True, False) for p in phases for d in directions]
+    phase, feedback), each gait's in :func:`push_cells`' order."""
+    return [(g, *cell) for g in gaits for cell in push_cells(directions, phases)]
 
 
 def walking_push_summary(rows: list[dict]) -> dict:
@@ -423,10 +423,13 @@ def balance_bench(
         raise ValueError(f"no shipped walk named {', '.join(unknown)} (scenarios under diagrams/)")
     walking_args = walking_push_cells(walking_gaits, directions, phases)
     cells, walk_rows, walking_rows = _run_all(cell_args, probes, walk_args, workers, walking_args)
-    on = {(c["direction_deg"], c["phase"]): c["survived_n_s"] for c in cells if c["feedback"]}
-    off = {(c["direction_deg"], c["phase"]): c["survived_n_s"] for c in cells if not c["feedback"]}
-    bisected = {fb: {(c["direction_deg"], c["phase"]): c["bisection_survived_n_s"] for c in cells
-                     if c["feedback"] == fb} for fb in (True, False)}
+
+    def feedback_at_least_open_loop(key: str) -> bool:
+        """Whether every cell's ``key`` with the feedback is at least the open loop's."""
+        by_cell = {fb: {(c["direction_deg"], c["phase"]): c[key] for c in cells if c["feedback"] == fb}
+                   for fb in (True, False)}
+        return all(v >= by_cell[False][k] for k, v in by_cell[True].items() if k in by_cell[False])
+
     n_gain = 2 * len(gain_scales)
     walks = {"gain_scale": walk_rows[:n_gain], "mass_scale": walk_rows[n_gain:]}
     out: dict = {
@@ -437,10 +440,9 @@ def balance_bench(
         "confirm_probes": CONFIRM_PROBES,
         "confirm_step_n_s": CONFIRM_STEP_N_S,
         "pushes": cells,
-        "feedback_at_least_open_loop": all(on[k] >= off[k] for k in on if k in off),
-        # The same on the bisections alone, before the confirmation below.
-        "bisection_feedback_at_least_open_loop": all(
-            bisected[True][k] >= bisected[False][k] for k in bisected[True] if k in bisected[False]),
+        "feedback_at_least_open_loop": feedback_at_least_open_loop("survived_n_s"),
+        # The same on the bisections alone, before their confirmation.
+        "bisection_feedback_at_least_open_loop": feedback_at_least_open_loop("bisection_survived_n_s"),
         "feedback_meets_targets": all(
             c["survived_n_s"] >= c["target_n_s"] - 1e-9 for c in cells if c["feedback"]
         ),
